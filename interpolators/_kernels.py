@@ -5,7 +5,8 @@ Two kinds live here:
 * ordinary ``@njit(cache=True)`` helpers (value checks, permutation, nearest
   marker search, NaN counting);
 * **loop templates** compiled with ``inline="always"``: :func:`sph_to_grid`,
-  :func:`sph_to_markers` and :func:`sph_to_markers_4x4` take the kernel profile as a
+  :func:`sph_to_markers`, :func:`sph_to_markers_4x4` (and its
+  :func:`sph_to_markers_4x4_separable` form for the Gaussian) take the kernel profile as a
   function of ``q^2`` (``shape2``; the Gaussian then needs no square root). Each SPH
   scheme module wraps them in its own ``@njit(parallel=True, cache=True)`` entry
   point that passes its shape function, so numba inlines the loop *and* the kernel
@@ -150,48 +151,116 @@ def sph_to_markers(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, shape2
 
 
 @njit(inline="always")
-def stencil4_start(x, x0, inv_d):
-    """First lattice index of the 4-point stencil ``i0 .. i0 + 3`` around ``x``.
+def block4_start(t, n):
+    """First index of the 4-point block around lattice coordinate ``t``, kept inside ``0 .. n - 4``.
 
-    Every point within ``2 d`` of ``x`` is in it (points ``floor(t) - 1 .. floor(t) + 2``, ``t = (x - x0) / d``).
+    The block ``floor(t) - 1 .. floor(t) + 2`` holds every lattice point closer than 2
+    spacings to ``t``; shifting it inward at the ends of the lattice keeps that true for
+    the points that exist (``t >= -1`` and ``t <= n``), and the extra points it then
+    takes in are at least 2 spacings away, so a support of at most 2 spacings gives
+    them zero weight. No per-point bounds test is needed.
     """
-    return int(math.floor((x - x0) * inv_d)) - 1
+    i0 = int(math.floor(t)) - 1
+    return min(max(i0, 0), n - 4)
+
+
+@njit(inline="always")
+def _masked(q2, q2max, shape2):
+    """``shape2(q^2)`` inside the support (``q^2 < q2max``), 0 outside; branch-free."""
+    w = shape2(min(q2, q2max))
+    return w if q2 < q2max else 0.0
 
 
 @njit(inline="always")
 def sph_to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, shape2, out):
-    """As :func:`sph_to_markers` when ``radius <= 2 min(dx, dy)``.
+    """As :func:`sph_to_markers` when ``radius <= 2 min(dx, dy)`` and the lattice has 4 x 4 points or more.
 
-    Then every point within reach of a marker is in the fixed 4 x 4 block of the
-    location's lattice around it; the constant trip counts let LLVM unroll the block
-    into branch-free code (points outside the lattice or the support get weight 0).
+    Every point within reach of a marker is then in the 4 x 4 block of the location's
+    (uniform) lattice around it, shifted inward at the lattice's ends
+    (:func:`block4_start`): no per-point bounds tests, the four x offsets are computed
+    once per marker, and the field is read through its flat index. The straight-line body
+    lets LLVM vectorise the loop across markers.
     """
-    r2max = radius * radius
     npy, npx = field.shape
+    ff = field.reshape(field.size)
     x0 = xp[0]
     y0 = yp[0]
+    hinv = math.sqrt(inv_h2)
+    sx = hinv / inv_dx  # dx / h
+    sy = hinv / inv_dy
+    q2max = radius * radius * inv_h2
     for m in prange(xm.size):
-        x = xm[m]
-        y = ym[m]
-        i0 = stencil4_start(x, x0, inv_dx)
-        j0 = stencil4_start(y, y0, inv_dy)
+        tx = (xm[m] - x0) * inv_dx
+        ty = (ym[m] - y0) * inv_dy
+        i0 = block4_start(tx, npx)
+        j0 = block4_start(ty, npy)
+        u = (tx - i0) * sx  # (x - x_i0) / h
+        v = (ty - j0) * sy
+        a0 = u * u
+        a1 = (u - sx) * (u - sx)
+        a2 = (u - 2.0 * sx) * (u - 2.0 * sx)
+        a3 = (u - 3.0 * sx) * (u - 3.0 * sx)
         sw = 0.0
         swf = 0.0
+        base = j0 * npx + i0
         for b in range(4):
-            jj = j0 + b
-            okj = (jj >= 0) & (jj < npy)
-            j = np.uintp(min(max(jj, 0), npy - 1))
-            ddy = yp[j] - y
-            for a in range(4):
-                ii = i0 + a
-                ok = okj & (ii >= 0) & (ii < npx)
-                i = np.uintp(min(max(ii, 0), npx - 1))
-                ddx = xp[i] - x
-                r2 = ddx * ddx + ddy * ddy
-                w = shape2(min(r2, r2max) * inv_h2)
-                w = w if (r2 < r2max) & ok else 0.0
-                sw += w
-                swf += w * field[j, i]
+            vb = v - b * sy
+            c = vb * vb
+            r = base + b * npx
+            w0 = _masked(a0 + c, q2max, shape2)
+            w1 = _masked(a1 + c, q2max, shape2)
+            w2 = _masked(a2 + c, q2max, shape2)
+            w3 = _masked(a3 + c, q2max, shape2)
+            sw += (w0 + w1) + (w2 + w3)
+            swf += (w0 * ff[r] + w1 * ff[r + 1]) + (w2 * ff[r + 2] + w3 * ff[r + 3])
+        out[m] = swf / sw if sw > 0.0 else np.nan
+
+
+@njit(inline="always")
+def sph_to_markers_4x4_separable(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, shape2, out):
+    """As :func:`sph_to_markers_4x4` for a profile with ``shape2(a + b) = shape2(a) shape2(b)`` (the Gaussian).
+
+    The 16 weights are products of 4 + 4 one-dimensional factors (the truncation
+    ``q^2 < q2max`` still applies to the sum), so the profile is evaluated 8 times per
+    marker instead of 16.
+    """
+    npy, npx = field.shape
+    ff = field.reshape(field.size)
+    x0 = xp[0]
+    y0 = yp[0]
+    hinv = math.sqrt(inv_h2)
+    sx = hinv / inv_dx
+    sy = hinv / inv_dy
+    q2max = radius * radius * inv_h2
+    for m in prange(xm.size):
+        tx = (xm[m] - x0) * inv_dx
+        ty = (ym[m] - y0) * inv_dy
+        i0 = block4_start(tx, npx)
+        j0 = block4_start(ty, npy)
+        u = (tx - i0) * sx
+        v = (ty - j0) * sy
+        a0 = u * u
+        a1 = (u - sx) * (u - sx)
+        a2 = (u - 2.0 * sx) * (u - 2.0 * sx)
+        a3 = (u - 3.0 * sx) * (u - 3.0 * sx)
+        e0 = shape2(min(a0, q2max))
+        e1 = shape2(min(a1, q2max))
+        e2 = shape2(min(a2, q2max))
+        e3 = shape2(min(a3, q2max))
+        sw = 0.0
+        swf = 0.0
+        base = j0 * npx + i0
+        for b in range(4):
+            vb = v - b * sy
+            c = vb * vb
+            ec = shape2(min(c, q2max))
+            r = base + b * npx
+            w0 = e0 * ec if a0 + c < q2max else 0.0
+            w1 = e1 * ec if a1 + c < q2max else 0.0
+            w2 = e2 * ec if a2 + c < q2max else 0.0
+            w3 = e3 * ec if a3 + c < q2max else 0.0
+            sw += (w0 + w1) + (w2 + w3)
+            swf += (w0 * ff[r] + w1 * ff[r + 1]) + (w2 * ff[r + 2] + w3 * ff[r + 3])
         out[m] = swf / sw if sw > 0.0 else np.nan
 
 

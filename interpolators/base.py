@@ -220,6 +220,15 @@ class InterpolatorParameters:
 # ----------------------------------------------------------------------------
 # the interface
 # ----------------------------------------------------------------------------
+def fixed_stencil_fits(radius: float, grid: Grid, shape: tuple[int, int]) -> bool:
+    """Whether the fixed 4 x 4 to-markers stencil (:func:`interpolators._kernels.block4_start`) applies.
+
+    It holds every point within reach when ``radius <= 2 min(dx, dy)`` and needs at least
+    4 points of the location along each axis.
+    """
+    return radius <= 2.0 * min(grid.dx, grid.dy) * (1.0 + 1e-12) and min(shape) >= 4
+
+
 def lattice(grid: Grid, location: str, refine: int = INDEX_REFINE) -> tuple[np.ndarray, np.ndarray, int, int]:
     """Point coordinates of ``location`` and the index-cell offset of its point ``(0, 0)``.
 
@@ -628,6 +637,5 @@ class SPHInterpolator(Interpolator):
         xp, yp = grid.axes(location)
         h = self.smoothing_length_markers(grid)
         radius = self.support_q() * h
-        # the fixed 4 x 4 stencil holds every point within reach when R <= 2 min(dx, dy)
-        fn = self._marker_fn_4x4 if radius <= 2.0 * min(grid.dx, grid.dy) * (1.0 + 1e-12) else self._marker_fn
+        fn = self._marker_fn_4x4 if fixed_stencil_fits(radius, grid, field.shape) else self._marker_fn
         fn(field, xp, yp, 1.0 / grid.dx, 1.0 / grid.dy, x, y, radius, 1.0 / h**2, out)

@@ -116,9 +116,11 @@ class MIC(Interpolator):
 
     def _gather(self, xs, ys, vs, index, grid, location, averaging, out, wsum) -> None:
         xp, yp, offx, offy = lattice(grid, location, index.refine)
-        # Half-width in index cells (the same along x and y), one index cell wider than the stencil
-        # so that markers exactly on its edge are found whichever index cell they were binned in.
-        rb = self._half_width * index.refine + 1
+        # Half-width of the index-cell block (the same along x and y). The 4-cell stencil's edge
+        # carries zero weight, so its block is exactly the stencil. The 1-cell stencil's edge carries
+        # weight 1/2 and is a closed interval: a marker exactly on the edge beyond the point may be
+        # binned in the next index cell, so that block is one index cell wider.
+        rb = index.refine if self.params.stencil == "4-cell" else 0.5 * index.refine + 1
         _to_grid(xs, ys, vs, index.cell_start, index.nbx, index.nby, index.refine, xp, yp, offx, offy,
                  rb, rb, 1.0 / grid.dx, 1.0 / grid.dy, self._half_width, out, wsum)
 

@@ -38,8 +38,8 @@ import numpy as np
 from numba import njit, prange
 
 from interpolators import register
-from interpolators._kernels import FASTMATH, block_range, point_range, stencil4_start
-from interpolators.base import Interpolator, InterpolatorParameters, ParameterError, lattice
+from interpolators._kernels import FASTMATH, block4_start, block_range, point_range
+from interpolators.base import Interpolator, InterpolatorParameters, ParameterError, fixed_stencil_fits, lattice
 
 
 @njit(inline="always")
@@ -191,23 +191,33 @@ def _to_markers(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, max_condition, ou
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
 def _to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, max_condition, out):
-    """As :func:`_to_markers` for ``radius <= 2 min(dx, dy)``: fixed, unrolled 4 x 4 stencil."""
+    """As :func:`_to_markers` for ``radius <= 2 min(dx, dy)`` and 4 x 4 points or more: a fixed 4 x 4 stencil.
+
+    The block is shifted inward at the lattice's ends (:func:`interpolators._kernels.block4_start`),
+    so the loop needs no per-point bounds tests; the field is read through its flat index.
+    """
     inv_r = 1.0 / radius
     npy, npx = field.shape
+    ff = field.reshape(field.size)
     x0 = xp[0]
     y0 = yp[0]
+    sx = inv_r / inv_dx  # dx / R
+    sy = inv_r / inv_dy
     nfallback = 0
     for m in prange(xm.size):
-        x = xm[m]
-        y = ym[m]
-        i0 = stencil4_start(x, x0, inv_dx)
-        j0 = stencil4_start(y, y0, inv_dy)
-        ir = min(max(int(math.floor((x - x0) * inv_dx + 0.5)), 0), npx - 1)
-        jr = min(max(int(math.floor((y - y0) * inv_dy + 0.5)), 0), npy - 1)
-        v_ref = field[jr, ir]
+        tx = (xm[m] - x0) * inv_dx
+        ty = (ym[m] - y0) * inv_dy
+        i0 = block4_start(tx, npx)
+        j0 = block4_start(ty, npy)
+        ir = min(max(int(math.floor(tx + 0.5)), 0), npx - 1)
+        jr = min(max(int(math.floor(ty + 0.5)), 0), npy - 1)
+        v_ref = ff[jr * npx + ir]
+        # offsets (x_p - x) / R of the block's columns and rows
+        u = (i0 - tx) * sx
+        v = (j0 - ty) * sy
         sw = 0.0
-        sx = 0.0
-        sy = 0.0
+        sx1 = 0.0
+        sy1 = 0.0
         sxx = 0.0
         sxy = 0.0
         syy = 0.0
@@ -215,24 +225,19 @@ def _to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, max_condition
         sxv = 0.0
         syv = 0.0
         for b in range(4):
-            jj = j0 + b
-            okj = (jj >= 0) & (jj < npy)
-            j = np.uintp(min(max(jj, 0), npy - 1))
-            ddy = (yp[j] - y) * inv_r
+            ddy = v + b * sy
+            r = j0 * npx + b * npx + i0
             for a in range(4):
-                ii = i0 + a
-                ok = okj & (ii >= 0) & (ii < npx)
-                i = np.uintp(min(max(ii, 0), npx - 1))
-                ddx = (xp[i] - x) * inv_r
+                ddx = u + a * sx
                 s2 = ddx * ddx + ddy * ddy
                 w = _weight(math.sqrt(min(s2, 1.0)))
-                w = w if (s2 < 1.0) & ok else 0.0
-                dv = field[j, i] - v_ref
+                w = w if s2 < 1.0 else 0.0
+                dv = ff[r + a] - v_ref
                 wx = w * ddx
                 wy = w * ddy
                 sw += w
-                sx += wx
-                sy += wy
+                sx1 += wx
+                sy1 += wy
                 sxx += wx * ddx
                 sxy += wx * ddy
                 syy += wy * ddy
@@ -240,7 +245,7 @@ def _to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, max_condition
                 sxv += wx * dv
                 syv += wy * dv
         if sw > 0.0:
-            value, st = _solve(sw, sx, sy, sxx, sxy, syy, sv, sxv, syv, v_ref, max_condition, False)
+            value, st = _solve(sw, sx1, sy1, sxx, sxy, syy, sv, sxv, syv, v_ref, max_condition, False)
             out[m] = value
             if st != 0:
                 nfallback += 1
@@ -320,8 +325,7 @@ class MLS(Interpolator):
     def _interpolate(self, field, grid, location, x, y, out) -> None:
         xp, yp = grid.axes(location)
         radius = 2.0 * self.params.h_factor_markers * max(grid.dx, grid.dy)
-        # the fixed 4 x 4 stencil holds every point within reach when R <= 2 min(dx, dy)
-        fn = _to_markers_4x4 if radius <= 2.0 * min(grid.dx, grid.dy) * (1.0 + 1e-12) else _to_markers
+        fn = _to_markers_4x4 if fixed_stencil_fits(radius, grid, field.shape) else _to_markers
         n = fn(field, xp, yp, 1.0 / grid.dx, 1.0 / grid.dy, x, y, radius, self.params.max_condition, out)
         self.diagnostics["mls_fallback_markers"] = int(n)
 

@@ -27,7 +27,8 @@ from interpolators.base import SPHInterpolator
 def profile(q):
     """Un-normalised M4 profile ``f(q)`` for ``0 <= q <= 2`` (NumPy arrays or, compiled, scalars)."""
     a = 2.0 - q
-    b = (1.0 - q) * (q < 1.0)
+    c = 1.0 - q
+    b = 0.5 * (c + abs(c))  # (1 - q)_+, exactly, without a branch (NumPy arrays and compiled scalars alike)
     return 0.25 * a * a * a - b * b * b
 
 
