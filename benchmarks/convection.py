@@ -2,26 +2,30 @@
 
 Runs ``convection-fk`` (Frank-Kamenetskii viscosity, eta0/eta1 = 1e2) and
 ``convection-fk-1e4`` (1e4) at 51, 101 and 201 nodes a side until the
-steady-state stop of the runner fires (relative change of Nu_top, Nu_bottom and
-vrms over ``--window`` steps below ``--tolerance``), a step cap, or a wall-clock
-budget per run. Prints a table of Nu and vrms (last step, and the mean of the last
-20 % of the steps, for runs that are not steady) and checks that the two finest
-resolutions that reached a steady state differ by less than 2 % in both.
+steady-state stop of the runner fires (the model file's ``steady_tolerance`` /
+``steady_window``, or ``--tolerance`` / ``--window``), the model's end time, a
+step cap, or a wall-clock budget per run. Prints a table of the means and
+standard deviations of Nu_top, Nu_bottom and vrms over the last 20 % of the
+steps (marker models carry a step-to-step noise of a few 1e-3 in Nu, so these
+are the numbers to compare) and checks that the two finest resolutions that
+converged (steady stop or end time) differ by less than 2 % in Nu_top and vrms.
 
-``--model blankenbach-1a`` runs the Blankenbach et al. (1989) case 1a instead
-(nondimensional, Ra = 1e4, isoviscous) and compares with the published
-Nu = 4.884409, vrms = 42.864947.
+``--model blankenbach-1a`` / ``blankenbach-2a`` run the Blankenbach et al. (1989)
+steady cases instead (nondimensional, Ra = 1e4; 1a isoviscous, 2a with
+eta = exp(-ln(1000) T)) and compare with the published best estimates
+(1a: Nu = 4.884409, vrms = 42.864947; 2a: Nu = 10.0660, vrms = 480.4334).
 
 Each run keeps its output folder ``OUT/<model>-<nodes>/`` (diagnostics.csv,
-snapshots, checkpoints every ``--checkpoint-every`` steps) and continues from its
-latest checkpoint when run again, so a long run can be spread over sessions.
-The table is written to ``OUT/<model>.csv`` and ``OUT/<model>.json``.
+snapshots, checkpoints every ``--checkpoint-every`` steps, result.json) and
+continues from its latest checkpoint when run again, so a long run can be spread
+over sessions; ``--report`` only tabulates the folders. The table is written to
+``OUT/<model>.csv`` and ``OUT/<model>.json``.
 
 Examples::
 
-    python benchmarks/convection.py --nodes 51                      # measure the cost first
+    python benchmarks/convection.py --nodes 51 --max-hours 0.75     # measure the cost first
     python benchmarks/convection.py --contrasts 1e2 1e4 --nodes 51 101 201 --max-hours 2
-    python benchmarks/convection.py --model blankenbach-1a --nodes 21 41 81
+    python benchmarks/convection.py --model blankenbach-1a --nodes 21 41 61 --end-time 1.0
 
 Exit status: 0 when every check that could be made passed, 1 when one failed.
 """
@@ -39,15 +43,20 @@ from pathlib import Path
 import numpy as np
 
 from fdmm.config import YEAR, load_model, rayleigh_number
+from fdmm.output import read_csv
 from fdmm.runner import Runner
+from fdmm.steady import SteadyStateDetector
 from fdmm.stepping import Model
 
-#: Blankenbach et al. (1989), Table 9, case 1a (Ra = 1e4): best estimates.
-BLANKENBACH_1A = {"nu": 4.884409, "vrms": 42.864947}
+#: Blankenbach et al. (1989), cases 1a and 2a (Ra = 1e4): their best estimates (Nu, vrms in kappa/H).
+BLANKENBACH = {"blankenbach-1a": {"nu": 4.884409, "vrms": 42.864947},
+               "blankenbach-2a": {"nu": 10.0660, "vrms": 480.4334}}
 #: The built-in model for each viscosity contrast (others: convection-fk with eta1 overridden).
 CONTRAST_MODELS = {1e2: "convection-fk", 1e4: "convection-fk-1e4"}
 #: Relative difference allowed between the two finest resolutions.
 AGREEMENT = 0.02
+#: Relative difference from Blankenbach et al.'s values allowed at the finest converged resolution.
+BLANKENBACH_TOLERANCE = 0.01
 
 
 def _overrides(args, n: int, contrast: float | None) -> list[str]:
@@ -71,11 +80,12 @@ def _latest_checkpoint(folder: Path) -> Path | None:
 
 
 def run_case(args, name: str, n: int, contrast: float | None) -> dict:
-    """Run (or continue) one model at ``n`` nodes a side; return its table row."""
+    """Run (or continue) one model at ``n`` nodes a side; return its table row (:func:`summarise`)."""
     folder = Path(args.out) / f"{name}-{n}"
     overrides = _overrides(args, n, contrast)
     if args.fresh and folder.is_dir():
-        for old in [*folder.glob("checkpoint_*.npz"), *folder.glob("snapshot_*.png"), folder / "diagnostics.csv"]:
+        for old in [*folder.glob("checkpoint_*.npz"), *folder.glob("snapshot_*.png"), folder / "diagnostics.csv",
+                    folder / "result.json"]:
             old.unlink(missing_ok=True)
     ck = _latest_checkpoint(folder)
     if ck is not None:
@@ -87,8 +97,13 @@ def run_case(args, name: str, n: int, contrast: float | None) -> dict:
     t_wall = time.perf_counter()
     budget = args.max_hours * 3600.0
     reason = "max steps"
-    summary = None
     while model.step < cfg.time.steps:
+        if runner.steady is not None and runner.steady.steady:
+            reason = "steady"  # a restart of a run that had stopped at its steady state
+            break
+        if cfg.time.end_time is not None and model.time >= cfg.time.end_time * (1 - 1e-12):
+            reason = "end time"
+            break
         summary = runner.run(steps=args.chunk, quiet=True)
         if summary.steady:
             reason = "steady"
@@ -96,72 +111,118 @@ def run_case(args, name: str, n: int, contrast: float | None) -> dict:
         if summary.interrupted:
             reason = "interrupted"
             break
-        if cfg.time.end_time is not None and model.time >= cfg.time.end_time * (1 - 1e-12):
-            reason = "end time"
-            break
         if time.perf_counter() - t_wall > budget:
             reason = "wall-clock budget"
             break
-    rows = runner.rows
-    if not rows:
+    if not runner.rows:
         raise RuntimeError(f"{name} at {n} nodes: no steps were taken")
-    if summary is None and runner.steady is not None and runner.steady.steady:
-        reason = "steady"
+    row = summarise(runner.rows, cfg, name, n, contrast, reason)
+    row["wall_s_this_call"] = time.perf_counter() - t_wall
+    with open(folder / "result.json", "w", encoding="utf-8") as fh:
+        json.dump(row, fh, indent=1)
+    return row
+
+
+def summarise(rows: list, cfg, name: str, n: int, contrast: float | None, reason: str) -> dict:
+    """The table row of a run from its diagnostics rows.
+
+    Last-step values, and mean, standard deviation and spread (max - min over the
+    mean) of the last 20 % of the steps: in a marker model Nu carries a
+    step-to-step noise of a few 1e-3 (docs/thermal.md), so the tail means are
+    the numbers to compare, steady or not.
+    """
     si = cfg.units.si
     vscale = 100.0 * YEAR if si else 1.0  # m/s -> cm/yr
     tscale = 1e6 * YEAR if si else 1.0  # s -> Myr
     last = rows[-1]
     tail = rows[int(0.8 * len(rows)):]
-    walls = sum(float(r.get("t_properties", 0)) + float(r.get("t_to_grid", 0)) + float(r.get("t_solve", 0))
-                + float(r.get("t_energy", 0)) + float(r.get("t_to_markers", 0)) + float(r.get("t_advect", 0))
-                + float(r.get("t_population", 0)) for r in rows)
+    cost = sum(sum(float(r.get(k, 0) or 0) for k in ("t_properties", "t_to_grid", "t_solve", "t_energy",
+                                                       "t_to_markers", "t_advect", "t_population"))
+               for r in rows) / len(rows)
 
-    def mean(key, scale=1.0):
-        return float(np.mean([float(r[key]) for r in tail])) * scale
+    def series(key, scale=1.0):
+        return np.array([float(r[key]) for r in tail]) * scale
 
-    def spread(key):
-        v = np.array([float(r[key]) for r in tail])
-        return float((v.max() - v.min()) / abs(v.mean()))
+    out = {"model": name, "contrast": contrast, "nodes": n, "rayleigh_top": rayleigh_number(cfg),
+           "steps": int(float(last["step"])), "time": float(last["time"]) / tscale,
+           "time_unit": "Myr" if si else "H^2/kappa", "tail_from_time": float(tail[0]["time"]) / tscale,
+           "steady": reason == "steady", "stopped_by": reason,
+           "steady_change": float(last.get("steady_change") or math.inf),
+           "nu_top": float(last["nu_top"]), "nu_bottom": float(last["nu_bottom"]),
+           "vrms": float(last["vrms"]) * vscale, "vrms_unit": "cm/yr" if si else "kappa/H"}
+    for key, scale in (("nu_top", 1.0), ("nu_bottom", 1.0), ("vrms", vscale)):
+        v = series(key, scale)
+        out[f"{key}_tail_mean"] = float(v.mean())
+        out[f"{key}_tail_std"] = float(v.std())
+        out[f"{key}_tail_spread"] = float((v.max() - v.min()) / abs(v.mean()))
+    out["repeats_per_step"] = float(np.mean([float(r["repeats"]) for r in rows]))
+    out["dt_over_courant"] = float(np.median([float(r["dt"]) / float(r["dt_courant"]) for r in rows
+                                              if r.get("dt_courant") not in (None, "")] or [math.nan]))
+    out["step_cost_s"] = cost
+    return out
 
-    return {
-        "model": name, "contrast": contrast, "nodes": n, "rayleigh_top": rayleigh_number(cfg),
-        "steps": int(last["step"]), "time": float(last["time"]) / tscale, "time_unit": "Myr" if si else "H^2/kappa",
-        "steady": reason == "steady", "stopped_by": reason, "steady_change": float(last.get("steady_change", math.inf)),
-        "nu_top": float(last["nu_top"]), "nu_bottom": float(last["nu_bottom"]),
-        "vrms": float(last["vrms"]) * vscale, "vrms_unit": "cm/yr" if si else "kappa/H",
-        "nu_top_tail_mean": mean("nu_top"), "vrms_tail_mean": mean("vrms", vscale),
-        "nu_top_tail_spread": spread("nu_top"), "vrms_tail_spread": spread("vrms"),
-        "repeats": int(sum(int(float(r["repeats"])) for r in rows)),
-        "step_cost_s": walls / len(rows), "wall_s_this_call": time.perf_counter() - t_wall,
-    }
+
+def report_case(args, name: str, n: int, contrast: float | None) -> dict | None:
+    """The table row of an existing run folder, without running (None if there is none)."""
+    folder = Path(args.out) / f"{name}-{n}"
+    if not (folder / "diagnostics.csv").exists():
+        return None
+    rows = read_csv(folder / "diagnostics.csv")
+    cfg = load_model(str(folder / "model.toml"))
+    reason = "unknown"
+    if (folder / "result.json").exists():
+        with open(folder / "result.json", encoding="utf-8") as fh:
+            reason = json.load(fh)["stopped_by"]
+    else:
+        det = SteadyStateDetector.from_config(cfg.time)
+        if det is not None and det.prime(rows):
+            reason = "steady"
+        elif cfg.time.end_time is not None and float(rows[-1]["time"]) >= cfg.time.end_time * (1 - 1e-12):
+            reason = "end time"
+        else:
+            reason = "budget / steps"
+    return summarise(rows, cfg, name, n, contrast, reason)
 
 
 def _fmt_table(results: list[dict]) -> str:
-    head = (f"{'model':<20} {'nodes':>5} {'steps':>7} {'time':>10} {'stopped by':>18} {'Nu top':>8} "
-            f"{'Nu bot':>8} {'vrms':>10} {'<Nu>':>8} {'<vrms>':>10} {'s/step':>7}")
+    """Tail means +- standard deviations (last 20 % of the steps) of Nu_top, Nu_bottom and vrms."""
+    head = (f"{'model':<18} {'nodes':>5} {'steps':>7} {'time':>9} {'stopped by':>17} {'<Nu_top>':>16} "
+            f"{'<Nu_bottom>':>16} {'<vrms>':>19} {'s/step':>7}")
     lines = [head, "-" * len(head)]
     for r in results:
-        lines.append(f"{r['model']:<20} {r['nodes']:>5} {r['steps']:>7} {r['time']:>10.4g} {r['stopped_by']:>18} "
-                     f"{r['nu_top']:>8.4f} {r['nu_bottom']:>8.4f} {r['vrms']:>10.5g} {r['nu_top_tail_mean']:>8.4f} "
-                     f"{r['vrms_tail_mean']:>10.5g} {r['step_cost_s']:>7.3f}")
+        pm = [f"{r[f'{k}_tail_mean']:.4g} +- {r[f'{k}_tail_std']:.2g}" for k in ("nu_top", "nu_bottom", "vrms")]
+        lines.append(f"{r['model']:<18} {r['nodes']:>5} {r['steps']:>7} {r['time']:>9.4g} {r['stopped_by']:>17} "
+                     f"{pm[0]:>16} {pm[1]:>16} {pm[2]:>19} {r['step_cost_s']:>7.3f}")
     return "\n".join(lines)
 
 
 def checks(results: list[dict], model: str) -> tuple[list[str], bool]:
     """The agreement checks; returns the report lines and whether every possible check passed."""
     lines, ok = [], True
-    if model == "blankenbach-1a":
+    if model in BLANKENBACH:
+        ref = BLANKENBACH[model]
         for r in results:
-            e_nu = r["nu_top"] / BLANKENBACH_1A["nu"] - 1
-            e_v = r["vrms"] / BLANKENBACH_1A["vrms"] - 1
-            lines.append(f"blankenbach-1a {r['nodes']:>4} nodes ({'steady' if r['steady'] else r['stopped_by']}): "
-                         f"Nu {r['nu_top']:.4f} ({100 * e_nu:+.2f} %), vrms {r['vrms']:.3f} ({100 * e_v:+.2f} %) "
-                         f"vs Blankenbach et al. {BLANKENBACH_1A['nu']}, {BLANKENBACH_1A['vrms']}")
+            e_nu = r["nu_top_tail_mean"] / ref["nu"] - 1
+            e_nb = r["nu_bottom_tail_mean"] / ref["nu"] - 1
+            e_v = r["vrms_tail_mean"] / ref["vrms"] - 1
+            lines.append(f"{model} {r['nodes']:>4} nodes ({r['stopped_by']}): <Nu_top> "
+                         f"{r['nu_top_tail_mean']:.4f} ({100 * e_nu:+.2f} %), <Nu_bottom> {r['nu_bottom_tail_mean']:.4f} "
+                         f"({100 * e_nb:+.2f} %), <vrms> {r['vrms_tail_mean']:.3f} ({100 * e_v:+.2f} %) vs "
+                         f"Blankenbach et al. {ref['nu']}, {ref['vrms']}")
+        done = sorted((r for r in results if r["stopped_by"] in ("steady", "end time")), key=lambda r: r["nodes"])
+        if done:
+            f = done[-1]
+            e = max(abs(f["nu_top_tail_mean"] / ref["nu"] - 1), abs(f["vrms_tail_mean"] / ref["vrms"] - 1))
+            passed = e < BLANKENBACH_TOLERANCE
+            ok &= passed
+            lines.append(f"{model}: {'PASS' if passed else 'FAIL'} - finest converged run ({f['nodes']} nodes) "
+                         f"within {100 * e:.2f} % of Blankenbach et al.; limit {100 * BLANKENBACH_TOLERANCE:g} %")
     groups: dict = {}
     for r in results:
         groups.setdefault((r["model"], r["contrast"]), []).append(r)
     for (name, contrast), rs in groups.items():
-        steady = sorted((r for r in rs if r["steady"]), key=lambda r: r["nodes"])
+        # Converged runs: stopped at a steady state or ran to the end time (statistically steady tails).
+        steady = sorted((r for r in rs if r["stopped_by"] in ("steady", "end time")), key=lambda r: r["nodes"])
         label = f"{name}" + (f" (eta0/eta1 = {contrast:g})" if contrast else "")
         if len(steady) < 2:
             finest = sorted(rs, key=lambda r: r["nodes"])[-2:]
@@ -169,15 +230,16 @@ def checks(results: list[dict], model: str) -> tuple[list[str], bool]:
                 a, b = finest
                 d_nu = abs(a["nu_top_tail_mean"] - b["nu_top_tail_mean"]) / abs(b["nu_top_tail_mean"])
                 d_v = abs(a["vrms_tail_mean"] - b["vrms_tail_mean"]) / abs(b["vrms_tail_mean"])
-                lines.append(f"{label}: NOT CHECKED - fewer than two resolutions reached a steady state; "
+                lines.append(f"{label}: NOT CHECKED - fewer than two resolutions reached a steady state or the end "
+                             f"time; "
                              f"tail means of {a['nodes']} vs {b['nodes']} nodes differ by {100 * d_nu:.1f} % (Nu), "
                              f"{100 * d_v:.1f} % (vrms)")
             else:
                 lines.append(f"{label}: NOT CHECKED - fewer than two resolutions run")
             continue
         a, b = steady[-2:]
-        d_nu = abs(a["nu_top"] - b["nu_top"]) / abs(b["nu_top"])
-        d_v = abs(a["vrms"] - b["vrms"]) / abs(b["vrms"])
+        d_nu = abs(a["nu_top_tail_mean"] - b["nu_top_tail_mean"]) / abs(b["nu_top_tail_mean"])
+        d_v = abs(a["vrms_tail_mean"] - b["vrms_tail_mean"]) / abs(b["vrms_tail_mean"])
         passed = d_nu < AGREEMENT and d_v < AGREEMENT
         ok &= passed
         lines.append(f"{label}: {'PASS' if passed else 'FAIL'} - {a['nodes']} vs {b['nodes']} nodes differ by "
@@ -188,7 +250,7 @@ def checks(results: list[dict], model: str) -> tuple[list[str], bool]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
-    ap.add_argument("--model", default="convection-fk", choices=["convection-fk", "blankenbach-1a"])
+    ap.add_argument("--model", default="convection-fk", choices=["convection-fk", *BLANKENBACH])
     ap.add_argument("--contrasts", type=float, nargs="+", default=[1e2, 1e4], help="eta0/eta1 (convection-fk)")
     ap.add_argument("--nodes", type=int, nargs="+", default=[51, 101, 201])
     ap.add_argument("--max-steps", type=int, default=200_000)
@@ -203,18 +265,27 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--png", action="store_true", help="write snapshots (start and every chunk)")
     ap.add_argument("--fresh", action="store_true",
                     help="start again: delete the run folders' checkpoints, snapshots and diagnostics first")
+    ap.add_argument("--report", action="store_true", help="only tabulate the existing run folders (no running)")
     ap.add_argument("--out", default="out/convection")
     args = ap.parse_args(argv)
     Path(args.out).mkdir(parents=True, exist_ok=True)
-    cases = ([("blankenbach-1a", None)] if args.model == "blankenbach-1a" else
+    cases = ([(args.model, None)] if args.model in BLANKENBACH else
              [(CONTRAST_MODELS.get(c, "convection-fk"), c) for c in args.contrasts])
     results = []
     for name, contrast in cases:
         for n in args.nodes:
-            print(f"running {name} at {n} x {n} nodes ...", file=sys.stderr, flush=True)
-            r = run_case(args, name, n, contrast)
+            if args.report:
+                r = report_case(args, name, n, contrast)
+                if r is None:
+                    print(f"{name} at {n} x {n} nodes: no run folder in {args.out}", file=sys.stderr)
+                    continue
+            else:
+                print(f"running {name} at {n} x {n} nodes ...", file=sys.stderr, flush=True)
+                r = run_case(args, name, n, contrast)
+                print(_fmt_table([r]).splitlines()[-1], file=sys.stderr, flush=True)
             results.append(r)
-            print(_fmt_table([r]).splitlines()[-1], file=sys.stderr, flush=True)
+    if not results:
+        return 1
     stem = Path(args.out) / args.model
     with open(f"{stem}.json", "w", encoding="utf-8") as fh:
         json.dump(results, fh, indent=1)

@@ -17,7 +17,7 @@ from fdmm.stepping import Model
 from fdmm.subgrid import SubgridError, diffusion_time, subgrid_update, temperature_at_markers, wall_temperatures
 
 COARSE = ["domain.nx=13", "domain.ny=13", "markers.per_cell=9", "markers.layout=regular"]
-THERMAL_MODELS = ["falling-block-thermal", "convection-fk", "convection-fk-1e4", "blankenbach-1a"]
+THERMAL_MODELS = ["falling-block-thermal", "convection-fk", "convection-fk-1e4", "blankenbach-1a", "blankenbach-2a"]
 SIDES = ("left", "right", "bottom", "top")
 
 
@@ -293,6 +293,17 @@ def test_rayleigh_uses_the_viscosity_at_the_top():
     assert fk.physics.gravity == (0.0, -1e8)  # eta = exp(-ln(1e3) T) is 1 at the top (T = 0)
 
 
+def test_blankenbach_2a_model_is_case_2a():
+    # Blankenbach et al. (1989) case 2a: eta = exp(-ln(1000) T), Ra = 1e4 with the top (T = 0) viscosity;
+    # otherwise case 1a.
+    a, b = load_model("blankenbach-1a"), load_model("blankenbach-2a")
+    T = np.linspace(0.0, 1.0, 11)
+    eta = b.material("fluid").viscosity.evaluate(T)
+    np.testing.assert_allclose(eta, np.exp(-np.log(1000.0) * T), rtol=1e-13)
+    assert rayleigh_number(b) == pytest.approx(1e4, rel=1e-14) and b.physics.gravity == a.physics.gravity
+    assert b.boundary == a.boundary and b.domain == a.domain
+
+
 def test_rayleigh_scales_the_flow():
     # Same temperature field, twice the Rayleigh number: the Stokes velocities double.
     v = []
@@ -392,3 +403,39 @@ def test_builtin_thermal_models_run(name):
         assert row["T_max_change"] <= limit * (1 + 1e-12)
     if name != "falling-block-thermal":
         assert math.isfinite(row["nu_top"]) and math.isfinite(row["nu_bottom"])
+
+
+# ------------------------------------------------------------------------ the benchmark script
+def _benchmark():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "convection.py"
+    spec = importlib.util.spec_from_file_location("convection_benchmark", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_convection_benchmark_plumbing(tmp_path, capsys):
+    bench = _benchmark()
+    args = ["--model", "blankenbach-1a", "--nodes", "9", "11", "--chunk", "3", "--out", str(tmp_path)]
+    assert bench.main(args + ["--max-steps", "6"]) in (0, 1)
+    out = capsys.readouterr().out
+    assert "<Nu_top>" in out and "NOT CHECKED" in out  # nothing converged in 6 steps
+    rows = read_csv(tmp_path / "blankenbach-1a.csv")
+    assert [int(r["nodes"]) for r in rows] == [9, 11] and all(r["stopped_by"] == "max steps" for r in rows)
+    # Running again continues from the checkpoints; --report only reads the folders.
+    assert bench.main(args + ["--max-steps", "9"]) in (0, 1)
+    assert int(read_csv(tmp_path / "blankenbach-1a-9" / "diagnostics.csv")[-1]["step"]) == 9
+    assert bench.main(["--model", "blankenbach-1a", "--nodes", "9", "--report", "--out", str(tmp_path)]) in (0, 1)
+
+
+@pytest.mark.slow
+def test_blankenbach_1a_at_41_nodes(tmp_path):
+    # ~10 min on one core: 5500 steps to t = 1 (steady from t ~ 0.3); docs/thermal.md has the table.
+    bench = _benchmark()
+    bench.main(["--model", "blankenbach-1a", "--nodes", "41", "--end-time", "1.0", "--out", str(tmp_path)])
+    r = read_csv(tmp_path / "blankenbach-1a.csv")[0]
+    assert float(r["nu_top_tail_mean"]) == pytest.approx(4.884409, rel=0.01)
+    assert float(r["vrms_tail_mean"]) == pytest.approx(42.864947, rel=0.01)
