@@ -216,6 +216,72 @@ def sph_to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, sh
         out[m] = swf / sw if sw > 0.0 else np.nan
 
 
+#: Markers per chunk of :func:`sph_to_markers_4x4_rows` (its scratch rows stay in the L1 cache).
+ROWS_CHUNK = 256
+
+
+@njit(inline="always")
+def sph_to_markers_4x4_rows(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, shape2, out):
+    """:func:`sph_to_markers_4x4` computed one stencil row at a time over chunks of markers.
+
+    Same arithmetic, different loop order: per chunk of :data:`ROWS_CHUNK` markers, the
+    x offsets go into scratch rows, then each of the 4 stencil rows is one loop over the
+    chunk's markers with a 4-point body, which LLVM vectorises across markers. For
+    profiles whose whole 16-point body LLVM declines to vectorise (measured: cubic,
+    quintic), this is about 1.4x faster; for those it does vectorise (quadratic,
+    Gaussian) the per-marker form is faster.
+    """
+    npy, npx = field.shape
+    ff = field.reshape(field.size)
+    x0 = xp[0]
+    y0 = yp[0]
+    hinv = math.sqrt(inv_h2)
+    sx = hinv / inv_dx
+    sy = hinv / inv_dy
+    q2max = radius * radius * inv_h2
+    n = xm.size
+    CH = ROWS_CHUNK
+    for c in prange((n + CH - 1) // CH):
+        m0 = c * CH
+        L = min(n, m0 + CH) - m0
+        # separate arrays (not rows of one): LLVM then knows they do not alias and vectorises
+        A0 = np.empty(CH)
+        A1 = np.empty(CH)
+        A2 = np.empty(CH)
+        A3 = np.empty(CH)
+        V = np.empty(CH)
+        sw = np.empty(CH)
+        swf = np.empty(CH)
+        base = np.empty(CH, np.int64)
+        for k in range(L):
+            tx = (xm[m0 + k] - x0) * inv_dx
+            ty = (ym[m0 + k] - y0) * inv_dy
+            i0 = block4_start(tx, npx)
+            j0 = block4_start(ty, npy)
+            u = (tx - i0) * sx
+            V[k] = (ty - j0) * sy
+            A0[k] = u * u
+            A1[k] = (u - sx) * (u - sx)
+            A2[k] = (u - 2.0 * sx) * (u - 2.0 * sx)
+            A3[k] = (u - 3.0 * sx) * (u - 3.0 * sx)
+            base[k] = j0 * npx + i0
+            sw[k] = 0.0
+            swf[k] = 0.0
+        for b in range(4):
+            for k in range(L):
+                vb = V[k] - b * sy
+                cc = vb * vb
+                r = base[k] + b * npx
+                w0 = _masked(A0[k] + cc, q2max, shape2)
+                w1 = _masked(A1[k] + cc, q2max, shape2)
+                w2 = _masked(A2[k] + cc, q2max, shape2)
+                w3 = _masked(A3[k] + cc, q2max, shape2)
+                sw[k] += (w0 + w1) + (w2 + w3)
+                swf[k] += (w0 * ff[r] + w1 * ff[r + 1]) + (w2 * ff[r + 2] + w3 * ff[r + 3])
+        for k in range(L):
+            out[m0 + k] = swf[k] / sw[k] if sw[k] > 0.0 else np.nan
+
+
 @njit(inline="always")
 def sph_to_markers_4x4_separable(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, shape2, out):
     """As :func:`sph_to_markers_4x4` for a profile with ``shape2(a + b) = shape2(a) shape2(b)`` (the Gaussian).

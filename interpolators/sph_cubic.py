@@ -20,7 +20,7 @@ from typing import Any, ClassVar
 from numba import njit
 
 from interpolators import register
-from interpolators._kernels import FASTMATH, sph_to_grid, sph_to_markers, sph_to_markers_4x4
+from interpolators._kernels import FASTMATH, sph_to_grid, sph_to_markers, sph_to_markers_4x4_rows
 from interpolators.base import SPHInterpolator
 
 
@@ -54,7 +54,7 @@ def _to_markers(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, out):
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
 def _to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, out):
-    sph_to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, _f2, out)
+    sph_to_markers_4x4_rows(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, _f2, out)
 
 
 class SPHCubic(SPHInterpolator):
