@@ -467,6 +467,24 @@ class DirectSolver:
             )
         return x
 
+    def apply_inverse(self, b: Any) -> np.ndarray:
+        """One application of the current factorisation to ``b``: no refinement, no checks but shape.
+
+        For callers that run their own refinement loop on a related system (the
+        Stokes solver refines the unscaled residual of an equilibrated system) and
+        judge each correction themselves; :meth:`solve` is the checked solve.
+
+        Raises
+        ------
+        SolverError
+            Nothing factorised yet, or ``b`` has the wrong shape or non-finite entries.
+        """
+        if self._A is None:
+            raise SolverError("apply_inverse() called before a successful factorize()")
+        b = _check_rhs(b, self._A.shape[0])
+        self.counts["solve"] += 1
+        return self._solve(b)
+
     def _wants_refinement(self, res: float, bwe: float) -> bool:
         if bwe > self.refine_tol:
             return True

@@ -580,11 +580,18 @@ class StokesSolver:
         # target and still improving: a residual floor of eps |A||x|/|b| is legitimate for stiff
         # buoyancy problems (docs/solvers.md), so it is reported, not treated as a failure.
         # Measured on falling-block-1e27 at 201 x 201: the backend stops at a componentwise backward
-        # error of 2e-13 with ||Ax-b||/||b|| = 2.3e-8; one step here brings it to 2.3e-10 (two extra
-        # solves, about 0.35 s: the largest part of the time-loop Stokes cost beyond PARDISO's own).
+        # error of 2e-13 with ||Ax-b||/||b|| = 2.3e-8; one step here brings it to 2.3e-10. Each step is
+        # one plain application of the factorisation (judged right here by the halving test), not a
+        # second checked and refined solve: one backend solve and residual per step instead of two.
         refinements = 0
         while residual > self.residual_tol and refinements < 3:
-            x_new = x - sc * self.linear.solve(sc * res_vec)
+            try:
+                dx = self.linear.apply_inverse(sc * res_vec)
+            except linalg.SolverError as exc:
+                raise StokesSolveError(f"Stokes solve failed ({self.linear.name}): {exc}") from exc
+            if not np.all(np.isfinite(dx)):
+                break
+            x_new = x - sc * dx
             r_new = A @ x_new - b
             res_new = float(np.linalg.norm(r_new) / bnorm) if bnorm > 0 else float(np.linalg.norm(r_new))
             if not res_new < 0.5 * residual:
