@@ -368,6 +368,25 @@ def test_mls_fixed_and_general_to_markers_stencils_agree(grid):
     np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-14)
 
 
+@pytest.mark.parametrize("grid", [Grid(3, 3), Grid(4, 3), Grid(3, 5, x1=2.0)], ids=["3x3", "4x3", "3x5"])
+@pytest.mark.parametrize("name", SCHEMES)
+def test_to_markers_on_lattices_smaller_than_the_fixed_stencil(name, grid):
+    """Locations with fewer than 4 points along an axis take the general loop: constants to round-off
+    and, for the SPH schemes, values within the field's bounds."""
+    markers = Markers.seed(grid, 16, "random", seed=3)
+    scheme = interpolators.create(name)
+    rng = np.random.default_rng(5)
+    for location in LOCATIONS:
+        shape = grid.shape(location)
+        np.testing.assert_allclose(scheme.to_markers(np.full(shape, 2.5), grid, location, markers), 2.5,
+                                   rtol=0, atol=1e-14)
+        f = rng.random(shape)
+        v = scheme.to_markers(f, grid, location, markers)
+        assert np.isfinite(v).all()
+        if name in SPH_SCHEMES:  # Shepard sums (mic extrapolates linearly beyond the outermost points)
+            assert f.min() - 1e-14 <= v.min() and v.max() <= f.max() + 1e-14
+
+
 def test_mls_is_not_bounds_preserving():
     """A jump just inside the boundary: the one-sided linear fit at the boundary nodes undershoots."""
     grid = Grid(11, 11)

@@ -272,6 +272,21 @@ def test_zero_rhs_gives_zero(backend, system):
     assert not x.any()
 
 
+def test_apply_inverse_is_one_unrefined_solve(system):
+    """apply_inverse applies the (perturbed) factorisation once: no refinement, unlike solve."""
+    A, _, x_true, b = system
+    s = sloppy_solver(1e-8)
+    with pytest.raises(SolverError, match="before a successful factorize"):
+        s.apply_inverse(b)
+    s.factorize(A)
+    once = s.apply_inverse(b)
+    refined = s.solve(b)
+    assert rel_res(A, once, b) > 100 * rel_res(A, refined, b)  # the perturbation shows without refinement
+    np.testing.assert_array_equal(once, s._solve(b))
+    with pytest.raises(SolverError):
+        s.apply_inverse(np.full(A.shape[0], np.nan))
+
+
 def sloppy_solver(delta, **kwargs):
     """SuperLU factorising A with every entry perturbed by a relative ``delta``."""
 
