@@ -172,6 +172,41 @@ def _masked(q2, q2max, shape2):
 
 
 @njit(inline="always")
+def _scaled_lattice(field, xp, yp, inv_dx, inv_dy, radius, inv_h2):
+    """Flat field, lattice size and origin, spacings in units of ``h`` and ``(R / h)^2``."""
+    npy, npx = field.shape
+    hinv = math.sqrt(inv_h2)
+    return (field.reshape(field.size), npx, npy, xp[0], yp[0], hinv / inv_dx, hinv / inv_dy,
+            radius * radius * inv_h2)
+
+
+@njit(inline="always")
+def _block_offsets(x, y, x0, y0, inv_dx, inv_dy, sx, sy, npx, npy):
+    """Flat index of the 4 x 4 block's first point and the marker's offsets from it in units of ``h``."""
+    tx = (x - x0) * inv_dx
+    ty = (y - y0) * inv_dy
+    i0 = block4_start(tx, npx)
+    j0 = block4_start(ty, npy)
+    return j0 * npx + i0, (tx - i0) * sx, (ty - j0) * sy
+
+
+@njit(inline="always")
+def _squares4(u, s):
+    """``(u - a s)^2`` for the block's 4 columns (or rows) ``a = 0..3``."""
+    return u * u, (u - s) * (u - s), (u - 2.0 * s) * (u - 2.0 * s), (u - 3.0 * s) * (u - 3.0 * s)
+
+
+@njit(inline="always")
+def _row(ff, r, a0, a1, a2, a3, c, q2max, shape2):
+    """``sum w`` and ``sum w f`` over one block row: points ``r .. r + 3``, squared offsets ``a_i + c``."""
+    w0 = _masked(a0 + c, q2max, shape2)
+    w1 = _masked(a1 + c, q2max, shape2)
+    w2 = _masked(a2 + c, q2max, shape2)
+    w3 = _masked(a3 + c, q2max, shape2)
+    return (w0 + w1) + (w2 + w3), (w0 * ff[r] + w1 * ff[r + 1]) + (w2 * ff[r + 2] + w3 * ff[r + 3])
+
+
+@njit(inline="always")
 def sph_to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, shape2, out):
     """As :func:`sph_to_markers` when ``radius <= 2 min(dx, dy)`` and the lattice has 4 x 4 points or more.
 
@@ -181,38 +216,17 @@ def sph_to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, sh
     once per marker, and the field is read through its flat index. The straight-line body
     lets LLVM vectorise the loop across markers.
     """
-    npy, npx = field.shape
-    ff = field.reshape(field.size)
-    x0 = xp[0]
-    y0 = yp[0]
-    hinv = math.sqrt(inv_h2)
-    sx = hinv / inv_dx  # dx / h
-    sy = hinv / inv_dy
-    q2max = radius * radius * inv_h2
+    ff, npx, npy, x0, y0, sx, sy, q2max = _scaled_lattice(field, xp, yp, inv_dx, inv_dy, radius, inv_h2)
     for m in prange(xm.size):
-        tx = (xm[m] - x0) * inv_dx
-        ty = (ym[m] - y0) * inv_dy
-        i0 = block4_start(tx, npx)
-        j0 = block4_start(ty, npy)
-        u = (tx - i0) * sx  # (x - x_i0) / h
-        v = (ty - j0) * sy
-        a0 = u * u
-        a1 = (u - sx) * (u - sx)
-        a2 = (u - 2.0 * sx) * (u - 2.0 * sx)
-        a3 = (u - 3.0 * sx) * (u - 3.0 * sx)
+        base, u, v = _block_offsets(xm[m], ym[m], x0, y0, inv_dx, inv_dy, sx, sy, npx, npy)
+        a0, a1, a2, a3 = _squares4(u, sx)
         sw = 0.0
         swf = 0.0
-        base = j0 * npx + i0
         for b in range(4):
             vb = v - b * sy
-            c = vb * vb
-            r = base + b * npx
-            w0 = _masked(a0 + c, q2max, shape2)
-            w1 = _masked(a1 + c, q2max, shape2)
-            w2 = _masked(a2 + c, q2max, shape2)
-            w3 = _masked(a3 + c, q2max, shape2)
-            sw += (w0 + w1) + (w2 + w3)
-            swf += (w0 * ff[r] + w1 * ff[r + 1]) + (w2 * ff[r + 2] + w3 * ff[r + 3])
+            rw, rwf = _row(ff, base + b * npx, a0, a1, a2, a3, vb * vb, q2max, shape2)
+            sw += rw
+            swf += rwf
         out[m] = swf / sw if sw > 0.0 else np.nan
 
 
@@ -231,14 +245,7 @@ def sph_to_markers_4x4_rows(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h
     quintic), this is about 1.4x faster; for those it does vectorise (quadratic,
     Gaussian) the per-marker form is faster.
     """
-    npy, npx = field.shape
-    ff = field.reshape(field.size)
-    x0 = xp[0]
-    y0 = yp[0]
-    hinv = math.sqrt(inv_h2)
-    sx = hinv / inv_dx
-    sy = hinv / inv_dy
-    q2max = radius * radius * inv_h2
+    ff, npx, npy, x0, y0, sx, sy, q2max = _scaled_lattice(field, xp, yp, inv_dx, inv_dy, radius, inv_h2)
     n = xm.size
     CH = ROWS_CHUNK
     for c in prange((n + CH - 1) // CH):
@@ -250,34 +257,18 @@ def sph_to_markers_4x4_rows(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h
         A2 = np.empty(CH)
         A3 = np.empty(CH)
         V = np.empty(CH)
-        sw = np.empty(CH)
-        swf = np.empty(CH)
+        sw = np.zeros(CH)
+        swf = np.zeros(CH)
         base = np.empty(CH, np.int64)
         for k in range(L):
-            tx = (xm[m0 + k] - x0) * inv_dx
-            ty = (ym[m0 + k] - y0) * inv_dy
-            i0 = block4_start(tx, npx)
-            j0 = block4_start(ty, npy)
-            u = (tx - i0) * sx
-            V[k] = (ty - j0) * sy
-            A0[k] = u * u
-            A1[k] = (u - sx) * (u - sx)
-            A2[k] = (u - 2.0 * sx) * (u - 2.0 * sx)
-            A3[k] = (u - 3.0 * sx) * (u - 3.0 * sx)
-            base[k] = j0 * npx + i0
-            sw[k] = 0.0
-            swf[k] = 0.0
+            base[k], u, V[k] = _block_offsets(xm[m0 + k], ym[m0 + k], x0, y0, inv_dx, inv_dy, sx, sy, npx, npy)
+            A0[k], A1[k], A2[k], A3[k] = _squares4(u, sx)
         for b in range(4):
             for k in range(L):
                 vb = V[k] - b * sy
-                cc = vb * vb
-                r = base[k] + b * npx
-                w0 = _masked(A0[k] + cc, q2max, shape2)
-                w1 = _masked(A1[k] + cc, q2max, shape2)
-                w2 = _masked(A2[k] + cc, q2max, shape2)
-                w3 = _masked(A3[k] + cc, q2max, shape2)
-                sw[k] += (w0 + w1) + (w2 + w3)
-                swf[k] += (w0 * ff[r] + w1 * ff[r + 1]) + (w2 * ff[r + 2] + w3 * ff[r + 3])
+                rw, rwf = _row(ff, base[k] + b * npx, A0[k], A1[k], A2[k], A3[k], vb * vb, q2max, shape2)
+                sw[k] += rw
+                swf[k] += rwf
         for k in range(L):
             out[m0 + k] = swf[k] / sw[k] if sw[k] > 0.0 else np.nan
 
@@ -290,32 +281,16 @@ def sph_to_markers_4x4_separable(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, 
     ``q^2 < q2max`` still applies to the sum), so the profile is evaluated 8 times per
     marker instead of 16.
     """
-    npy, npx = field.shape
-    ff = field.reshape(field.size)
-    x0 = xp[0]
-    y0 = yp[0]
-    hinv = math.sqrt(inv_h2)
-    sx = hinv / inv_dx
-    sy = hinv / inv_dy
-    q2max = radius * radius * inv_h2
+    ff, npx, npy, x0, y0, sx, sy, q2max = _scaled_lattice(field, xp, yp, inv_dx, inv_dy, radius, inv_h2)
     for m in prange(xm.size):
-        tx = (xm[m] - x0) * inv_dx
-        ty = (ym[m] - y0) * inv_dy
-        i0 = block4_start(tx, npx)
-        j0 = block4_start(ty, npy)
-        u = (tx - i0) * sx
-        v = (ty - j0) * sy
-        a0 = u * u
-        a1 = (u - sx) * (u - sx)
-        a2 = (u - 2.0 * sx) * (u - 2.0 * sx)
-        a3 = (u - 3.0 * sx) * (u - 3.0 * sx)
+        base, u, v = _block_offsets(xm[m], ym[m], x0, y0, inv_dx, inv_dy, sx, sy, npx, npy)
+        a0, a1, a2, a3 = _squares4(u, sx)
         e0 = shape2(min(a0, q2max))
         e1 = shape2(min(a1, q2max))
         e2 = shape2(min(a2, q2max))
         e3 = shape2(min(a3, q2max))
         sw = 0.0
         swf = 0.0
-        base = j0 * npx + i0
         for b in range(4):
             vb = v - b * sy
             c = vb * vb
