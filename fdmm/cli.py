@@ -106,6 +106,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if args.model:
             raise CLIError("give either MODEL or --restart, not both (a checkpoint carries its model)")
         runner = Runner.from_checkpoint(args.restart, args.out, args.set)
+        if runner.regrid_report is not None:
+            g = runner.model.grid
+            print(f"restart on a new grid ({g.nx} x {g.ny} nodes): population control added "
+                  f"{runner.regrid_report.added} and removed {runner.regrid_report.removed} markers "
+                  f"(markers.min_per_cell = {runner.model.min_per_cell})")
     else:
         cfg = load_model(args.model or "falling-block", overrides=args.set or None)
         out = args.out or cfg.output.directory or "out"

@@ -122,17 +122,32 @@ class Runner:
         self.steady = SteadyStateDetector.from_config(model.config.time)
         if self.steady is not None:
             self.steady.prime(self.rows)
+        #: What :meth:`from_checkpoint` added and removed when the grid changed (a PopulationReport), else None.
+        self.regrid_report = None
         write_text(self.out / "model.toml", model.config.to_toml())
 
     @classmethod
     def from_checkpoint(cls, path, out=None, overrides=None) -> "Runner":
-        """Continue the run saved in checkpoint ``path`` (in its folder unless ``out`` is given)."""
+        """Continue the run saved in checkpoint ``path`` (in its folder unless ``out`` is given).
+
+        ``overrides`` (``"key=value"`` strings) change the model on the way; a changed
+        ``[domain]`` (e.g. a finer grid) continues with the checkpoint's markers, refilled
+        by population control to ``markers.min_per_cell`` before the first step (raise it
+        to re-seed the finer cells densely); ``regrid_report`` then holds what was added.
+        """
         state = load_checkpoint(path)
         cfg = load_model(state.config_toml, overrides=overrides or None)
         model = Model(cfg, markers=state.markers, rng_state=state.rng_state)
         model.step, model.time = state.step, state.time
+        regrid = cfg.domain != load_model(state.config_toml).domain
+        report = model.refill_markers() if regrid else None
         out = Path(out) if out is not None else Path(path).parent
-        return cls(model, out, state.rows, state.collections)
+        runner = cls(model, out, state.rows, state.collections)
+        if regrid:
+            runner.regrid_report = report
+            # the steady-state test starts afresh on the new grid (earlier rows are another resolution)
+            runner.steady = SteadyStateDetector.from_config(cfg.time)
+        return runner
 
     # --------------------------------------------------------------- outputs
     def _write_markers(self) -> None:

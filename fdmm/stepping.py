@@ -126,6 +126,23 @@ class Model:
             self.heating_terms = self._heating_terms()
             self.nusselt_k_ref = self._nusselt_k_ref()
 
+    def refill_markers(self):
+        """Apply population control once, outside a step (a restart on another grid).
+
+        A checkpoint continued on a finer grid carries the coarse run's markers, so the
+        new cells hold fewer than ``min_per_cell``; this fills them (new markers copy the
+        nearest marker's fields, :mod:`fdmm.population`) and thins over-full cells, before
+        the first step interpolates to the grid.
+
+        Returns
+        -------
+        fdmm.population.PopulationReport
+        """
+        report = control_population(self.markers, self.grid, self.min_per_cell, self.max_per_cell, self.rng,
+                                    self.config.markers.outside)
+        self.markers.sort(self.grid)
+        return report
+
     # ------------------------------------------------------------------ pieces
     def _heating_terms(self) -> list:
         from fdmm.heating import AdiabaticHeating, Radiogenic, ShearHeating

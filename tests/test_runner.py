@@ -55,6 +55,29 @@ def test_restart_is_bit_for_bit(tmp_path):
     assert len(read_csv(tmp_path / "two" / "diagnostics.csv")) == 2 * n
 
 
+def test_restart_on_a_finer_grid(tmp_path):
+    # The markers carry the state, so a checkpoint continues on another grid; raising min_per_cell
+    # refills the finer cells (new markers copy the nearest marker's fields).
+    coarse = _cfg(["output.checkpoint_every=2", "output.every=100"])
+    first = Runner(Model(coarse), tmp_path / "coarse").run(steps=2, quiet=True)
+    fine = Runner.from_checkpoint(first.last_checkpoint, tmp_path / "fine",
+                                  ["domain.nx=41", "domain.ny=41", "markers.min_per_cell=9"])
+    assert fine.model.grid.nx == 41 and fine.model.step == 2
+    assert fine.regrid_report.added > 0 and len(fine.model.markers) >= 40 * 40 * 9  # refilled before step 3
+    n_before = len(load_checkpoint(first.last_checkpoint).markers)
+    phases = set(np.unique(fine.model.markers.fields["phase"]))
+    summary = fine.run(steps=2, quiet=True)
+    assert summary.steps == 4 and len(summary.rows) == 4
+    m = fine.model.markers
+    assert len(m) >= 40 * 40 * 9 > n_before  # every fine cell holds at least 9 markers
+    ix, iy = fine.model.grid.cell_of(m.x, m.y)
+    assert np.bincount(iy * 40 + ix, minlength=1600).min() >= 9
+    assert set(np.unique(m.fields["phase"])) == phases  # copies, no new values
+    assert summary.rows[-1]["stokes_residual"] < 1e-8
+    # the same checkpoint on its own grid is continued as it is
+    assert Runner.from_checkpoint(first.last_checkpoint, tmp_path / "same").regrid_report is None
+
+
 def test_ctrl_c_writes_checkpoint_and_stops(tmp_path, monkeypatch):
     model = Model(_cfg())
     original = model.advance
