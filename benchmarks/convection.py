@@ -26,6 +26,7 @@ Examples::
     python benchmarks/convection.py --nodes 51 --max-hours 0.75     # measure the cost first
     python benchmarks/convection.py --contrasts 1e2 1e4 --nodes 51 101 201 --max-hours 2
     python benchmarks/convection.py --model blankenbach-1a --nodes 21 41 61 --end-time 1.0
+    python benchmarks/convection.py --nodes 51 101 --from-coarser      # 101 starts from 51's state
 
 Exit status: 0 when every check that could be made passed, 1 when one failed.
 """
@@ -42,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fdmm.checkpoint import load_checkpoint
 from fdmm.config import YEAR, load_model, rayleigh_number
 from fdmm.output import read_csv
 from fdmm.runner import Runner
@@ -79,6 +81,20 @@ def _latest_checkpoint(folder: Path) -> Path | None:
     return cks[-1] if cks else None
 
 
+def _coarser_checkpoint(args, name: str, n: int) -> Path | None:
+    """Latest checkpoint of the finest run folder ``OUT/<name>-<m>``, ``m < n``, that has one (None if none)."""
+    sizes = []
+    for folder in Path(args.out).glob(f"{name}-*"):
+        suffix = folder.name[len(name) + 1:]
+        if suffix.isdigit() and int(suffix) < n:
+            sizes.append(int(suffix))
+    for m in sorted(sizes, reverse=True):
+        ck = _latest_checkpoint(Path(args.out) / f"{name}-{m}")
+        if ck is not None:
+            return ck
+    return None
+
+
 def run_case(args, name: str, n: int, contrast: float | None) -> dict:
     """Run (or continue) one model at ``n`` nodes a side; return its table row (:func:`summarise`)."""
     folder = Path(args.out) / f"{name}-{n}"
@@ -88,8 +104,19 @@ def run_case(args, name: str, n: int, contrast: float | None) -> dict:
                     folder / "result.json"]:
             old.unlink(missing_ok=True)
     ck = _latest_checkpoint(folder)
+    coarse = _coarser_checkpoint(args, name, n) if ck is None and args.from_coarser else None
     if ck is not None:
         runner = Runner.from_checkpoint(ck, folder, overrides)
+    elif coarse is not None:
+        # Start from the coarser run's latest state (the markers carry it), re-seeded to
+        # markers.per_cell; the table then holds this resolution's steps only.
+        state = load_checkpoint(coarse)
+        model = Model(load_model(state.config_toml, overrides=overrides), markers=state.markers,
+                      rng_state=state.rng_state)
+        model.step, model.time = state.step, state.time
+        model.refill_markers(min_per_cell=model.config.markers.per_cell)
+        runner = Runner(model, folder)
+        print(f"{name} at {n} nodes starts from {coarse} (step {state.step})", file=sys.stderr, flush=True)
     else:
         runner = Runner(Model(load_model(name, overrides=overrides)), folder)
     model = runner.model
@@ -266,6 +293,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fresh", action="store_true",
                     help="start again: delete the run folders' checkpoints, snapshots and diagnostics first")
     ap.add_argument("--report", action="store_true", help="only tabulate the existing run folders (no running)")
+    ap.add_argument("--from-coarser", action="store_true",
+                    help="start a resolution without a checkpoint of its own from the latest checkpoint of the "
+                         "next coarser one (regridded, re-seeded to markers.per_cell): skips most of the spin-up")
     ap.add_argument("--out", default="out/convection")
     args = ap.parse_args(argv)
     Path(args.out).mkdir(parents=True, exist_ok=True)

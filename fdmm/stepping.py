@@ -126,7 +126,7 @@ class Model:
             self.heating_terms = self._heating_terms()
             self.nusselt_k_ref = self._nusselt_k_ref()
 
-    def refill_markers(self):
+    def refill_markers(self, min_per_cell: int | None = None):
         """Apply population control once, outside a step (a restart on another grid).
 
         A checkpoint continued on a finer grid carries the coarse run's markers, so the
@@ -134,11 +134,19 @@ class Model:
         nearest marker's fields, :mod:`fdmm.population`) and thins over-full cells, before
         the first step interpolates to the grid.
 
+        Parameters
+        ----------
+        min_per_cell : int, optional
+            Fill to this many markers per cell this once (e.g. ``markers.per_cell`` to
+            re-seed densely); default the model's own minimum. Later steps keep the
+            model's limits.
+
         Returns
         -------
         fdmm.population.PopulationReport
         """
-        report = control_population(self.markers, self.grid, self.min_per_cell, self.max_per_cell, self.rng,
+        lo = self.min_per_cell if min_per_cell is None else int(min_per_cell)
+        report = control_population(self.markers, self.grid, lo, max(lo, self.max_per_cell), self.rng,
                                     self.config.markers.outside)
         self.markers.sort(self.grid)
         return report

@@ -429,6 +429,13 @@ def test_convection_benchmark_plumbing(tmp_path, capsys):
     assert bench.main(args + ["--max-steps", "9"]) in (0, 1)
     assert int(read_csv(tmp_path / "blankenbach-1a-9" / "diagnostics.csv")[-1]["step"]) == 9
     assert bench.main(["--model", "blankenbach-1a", "--nodes", "9", "--report", "--out", str(tmp_path)]) in (0, 1)
+    # --from-coarser: a new resolution starts from the finest coarser run folder's latest checkpoint
+    # (11 nodes, step 9), re-seeded to markers.per_cell; its table row counts its own steps only.
+    assert bench.main(args[:3] + ["15", *args[5:], "--max-steps", "12", "--from-coarser"]) in (0, 1)
+    rows15 = read_csv(tmp_path / "blankenbach-1a-15" / "diagnostics.csv")
+    assert [int(r["step"]) for r in rows15] == [10, 11, 12]
+    per_cell = load_model("blankenbach-1a").markers.per_cell
+    assert int(rows15[0]["markers"]) >= 14 * 14 * per_cell
 
 
 @pytest.mark.slow
