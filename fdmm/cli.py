@@ -239,7 +239,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--end-time", default=None, help="stop at this model time (e.g. '20 Myr' or seconds)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a model-file value, e.g. --set domain.nx=101 (repeatable)")
-    r.add_argument("--restart", default=None, metavar="CHECKPOINT", help="continue from a checkpoint file")
+    r.add_argument("--restart", default=None, metavar="CHECKPOINT",
+                   help="continue from a checkpoint file (with --set, also on another grid: docs/running.md)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--list", action="store_true", help="list the built-in models and exit")
     r.set_defaults(func=_cmd_run)
