@@ -116,6 +116,21 @@ def write_csv(path: str | os.PathLike, rows: Iterable[Mapping[str, object]], col
     return write_text(path, buf.getvalue())
 
 
+def append_csv_row(path: str | os.PathLike, row: Mapping[str, object], columns: list[str]) -> None:
+    """Append one row to a CSV written by :func:`write_csv` (same columns and number format).
+
+    The line goes out in a single ``write`` of an append-mode file. Appending is not
+    atomic the way :func:`write_csv` is (a crash in the middle can leave a partial last
+    line), so a time loop rewrites the whole file atomically at its checkpoints; this keeps
+    the per-step cost independent of the run's length (rewriting every step is quadratic).
+    """
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+    w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+    with open(path, "a", encoding="utf-8") as fh:
+        fh.write(buf.getvalue())
+
+
 def read_csv(path: str | os.PathLike) -> list[dict[str, str]]:
     """Read a CSV written by :func:`write_csv` (values as strings)."""
     with open(path, newline="", encoding="utf-8") as fh:

@@ -3,14 +3,17 @@
 Output folder layout::
 
     OUT/model.toml                the effective model file (after --set overrides)
-    OUT/diagnostics.csv           one row per step (fdmm.stepping.DIAGNOSTIC_COLUMNS)
+    OUT/diagnostics.csv           one row per step (fdmm.stepping.DIAGNOSTIC_COLUMNS; appended per step,
+                                  rewritten atomically at each checkpoint)
     OUT/fields.pvd, markers.pvd   ParaView collections (open these; times in the model's display unit)
     OUT/fields_<step>.vti         grid fields: nodes as point data, centres as cell data
     OUT/markers_<step>.vtp        markers with their fields
     OUT/snapshot_<step>.png       density, log10 viscosity, velocity (+ markers; T if thermal)
     OUT/checkpoint_<step>.npz     restart files
 
-Every file is written atomically. Ctrl-C finishes the step in progress, writes a
+Every file is written atomically, except that ``diagnostics.csv`` grows by one appended
+line per step between its atomic rewrites (rewriting it every step costs time quadratic in
+the run's length: 0.37 s for 7,600 rows, against 0.2 ms for one appended line). Ctrl-C finishes the step in progress, writes a
 checkpoint and returns; a second Ctrl-C aborts at once. With ``time.steady_tolerance``
 set the run also stops once the Nusselt numbers and vrms have stopped changing
 (:mod:`fdmm.steady`; column ``steady_change`` of ``diagnostics.csv``).
@@ -29,7 +32,7 @@ import numpy as np
 from fdmm.checkpoint import checkpoint_name, load_checkpoint, save_checkpoint
 from fdmm.config import ModelConfig, load_model
 from fdmm.io import write_text
-from fdmm.output import PVDCollection, write_csv, write_grid_vti, write_markers_vtp
+from fdmm.output import PVDCollection, append_csv_row, write_csv, write_grid_vti, write_markers_vtp
 from fdmm.steady import SteadyStateDetector
 from fdmm.stepping import DIAGNOSTIC_COLUMNS, Model, StepResult
 
@@ -171,8 +174,12 @@ class Runner:
             plot_snapshot(self.out / f"snapshot_{step:06d}.png", m, nodes, centres, t,
                           max_markers=cfg.markers_in_png)
 
+    def _write_diagnostics(self) -> None:
+        write_csv(self.out / "diagnostics.csv", self.rows, DIAGNOSTIC_COLUMNS)
+
     def checkpoint(self) -> Path:
-        """Write ``checkpoint_<step>.npz`` now."""
+        """Write ``checkpoint_<step>.npz`` now (and ``diagnostics.csv`` in full, atomically)."""
+        self._write_diagnostics()
         path = self.out / checkpoint_name(self.model.step)
         save_checkpoint(path, self.model, self.rows,
                         {k: [list(e) for e in v.entries] for k, v in self.pvd.items()})
@@ -216,6 +223,9 @@ class Runner:
         last_ck = None
         interrupted = False
         steady = False
+        # The rows so far, atomically (a restart drops any rows written after its checkpoint);
+        # then one appended line per step, and an atomic rewrite at every checkpoint.
+        self._write_diagnostics()
         with _Interrupt() as stop:
             while (total is None or m.step < total) and (end_time is None or m.time < end_time * (1 - 1e-12)):
                 step0, t0 = m.step, m.time
@@ -234,7 +244,7 @@ class Runner:
                     steady = self.steady.update(result.row)
                     result.row["steady_change"] = self.steady.change
                 self.rows.append(result.row)
-                write_csv(self.out / "diagnostics.csv", self.rows, DIAGNOSTIC_COLUMNS)
+                append_csv_row(self.out / "diagnostics.csv", result.row, DIAGNOSTIC_COLUMNS)
                 if ck_every and m.step % ck_every == 0:
                     last_ck = self.checkpoint()
                 if bar is not None:

@@ -78,6 +78,26 @@ def test_restart_on_a_finer_grid(tmp_path):
     assert Runner.from_checkpoint(first.last_checkpoint, tmp_path / "same").regrid_report is None
 
 
+def test_diagnostics_appended_per_step_equal_a_full_rewrite(tmp_path):
+    from fdmm.output import write_csv
+    from fdmm.stepping import DIAGNOSTIC_COLUMNS
+
+    runner = Runner(Model(_cfg(["output.checkpoint_every=2", "output.every=100"])), tmp_path / "a")
+    summary = runner.run(steps=3, quiet=True)
+    write_csv(tmp_path / "full.csv", summary.rows, DIAGNOSTIC_COLUMNS)
+    assert (tmp_path / "a" / "diagnostics.csv").read_bytes() == (tmp_path / "full.csv").read_bytes()
+    # A line appended after the checkpoint (a crash mid-run) is dropped when the run restarts from it.
+    ck = tmp_path / "a" / "checkpoint_000002.npz"
+    with open(tmp_path / "a" / "diagnostics.csv", "a") as fh:
+        fh.write("3,partial")
+    again = Runner.from_checkpoint(ck)
+    again.run(steps=1, quiet=True)
+    rows = read_csv(tmp_path / "a" / "diagnostics.csv")
+    assert [int(r["step"]) for r in rows] == [1, 2, 3]
+    first = read_csv(tmp_path / "full.csv")[2]
+    assert {k: v for k, v in rows[2].items() if k not in TIMING} == {k: v for k, v in first.items() if k not in TIMING}
+
+
 def test_ctrl_c_writes_checkpoint_and_stops(tmp_path, monkeypatch):
     model = Model(_cfg())
     original = model.advance
