@@ -32,20 +32,38 @@ from interpolators._kernels import FASTMATH, block_range
 from interpolators.base import Interpolator, InterpolatorParameters, lattice
 
 
+@njit(inline="always")
+def _half_width(p, lo, hi, inv_d, hw, symmetric):
+    """Stencil half-width (in cells) along one axis at coordinate ``p`` of a domain ``[lo, hi]``.
+
+    With ``symmetric``, a point closer to a wall than ``hw`` cells (but not on it) gets the
+    half-width of its distance to the wall, so its stencil stays inside the domain and
+    symmetric about the point; points on a wall keep ``hw`` (one-sided by necessity).
+    """
+    d = min(p - lo, hi - p) * inv_d
+    if symmetric and d > 1e-9 and d < hw:
+        return d
+    return hw
+
+
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
-def _to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, rbx, rby, inv_dx, inv_dy, hw, out, wsum):
+def _to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, rbx, rby, inv_dx, inv_dy, hw,
+             symmetric, x0, x1, y0, y1, out, wsum):
     """Bilinear-weighted averages at every point over the markers within ``hw`` cells (closed interval).
 
     The index-cell block ``+-rbx, +-rby`` must cover the stencil; the explicit distance test makes a
     marker exactly on the stencil's edge count for the points on both sides of it (a binning
     decision would give it to one side only, a bias for lattices with markers on half-cell lines).
+    With ``symmetric``, the half-width shrinks next to a wall (:func:`_half_width`).
     """
     npx = xp.size
     for j in prange(yp.size):
         py = yp[j]
+        hwy = _half_width(py, y0, y1, inv_dy, hw, symmetric)
         by0, by1 = block_range(offy + refine * j, rby, nby)
         for i in range(npx):
             px = xp[i]
+            hwx = _half_width(px, x0, x1, inv_dx, hw, symmetric)
             bx0, bx1 = block_range(offx + refine * i, rbx, nbx)
             sw = 0.0
             swv = 0.0
@@ -54,7 +72,7 @@ def _to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, rbx, 
                 for k in range(cell_start[row + bx0], cell_start[row + bx1 + 1]):
                     ax = abs(xs[k] - px) * inv_dx
                     ay = abs(ys[k] - py) * inv_dy
-                    if ax > hw + 1e-12 or ay > hw + 1e-12:
+                    if ax > hwx + 1e-12 or ay > hwy + 1e-12:
                         continue
                     w = max(0.0, 1.0 - ax) * max(0.0, 1.0 - ay)
                     sw += w
@@ -89,12 +107,25 @@ class MICParameters(InterpolatorParameters):
     stencil : {"4-cell", "1-cell"}
         Markers used for a grid point: the 4 cells around it (default) or only those
         within half a cell (Duretz et al. 2011).
+    boundary : {"symmetric", "truncated"}
+        Points closer to a wall than the stencil's half-width (the first row of cell
+        centres, vx or vy points): ``"symmetric"`` (default) shrinks the stencil along that
+        axis to the distance to the wall, so it stays symmetric about the point;
+        ``"truncated"`` cuts it at the wall (the textbook 4-cell scheme), which weights
+        the markers on the interior side more: for a linear field the mean is then
+        off by ``0.098 dy |dT/dy|`` at the first row of centres, a 20 % error in a
+        boundary heat flux ``(T_c - T_wall) / (dy / 2)`` (docs/interpolators.md).
     """
 
     stencil: Literal["4-cell", "1-cell"] = dataclasses.field(
         default="4-cell",
         metadata={"doc": "'4-cell': markers within one cell of the point (Gerya 2010); "
                          "'1-cell': within half a cell (Duretz et al. 2011)"})
+    boundary: Literal["symmetric", "truncated"] = dataclasses.field(
+        default="symmetric",
+        metadata={"doc": "next to a wall: 'symmetric' shrinks the stencil to the distance to the wall "
+                         "(unbiased for linear fields); 'truncated' cuts it at the wall (one-sided: "
+                         "the mean of a linear field is off by 0.098 dy |grad| at the first centres)"})
 
 
 class MIC(Interpolator):
@@ -122,7 +153,8 @@ class MIC(Interpolator):
         # binned in the next index cell, so that block is one index cell wider.
         rb = index.refine if self.params.stencil == "4-cell" else 0.5 * index.refine + 1
         _to_grid(xs, ys, vs, index.cell_start, index.nbx, index.nby, index.refine, xp, yp, offx, offy,
-                 rb, rb, 1.0 / grid.dx, 1.0 / grid.dy, self._half_width, out, wsum)
+                 rb, rb, 1.0 / grid.dx, 1.0 / grid.dy, self._half_width, self.params.boundary == "symmetric",
+                 grid.x0, grid.x1, grid.y0, grid.y1, out, wsum)
 
     def _interpolate(self, field, grid, location, x, y, out) -> None:
         xp, yp = grid.axes(location)

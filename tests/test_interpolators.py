@@ -387,6 +387,28 @@ def test_to_markers_on_lattices_smaller_than_the_fixed_stencil(name, grid):
             assert f.min() - 1e-14 <= v.min() and v.max() <= f.max() + 1e-14
 
 
+@pytest.mark.parametrize("location", ["centres", "vx", "vy"])
+def test_mic_stencil_next_to_walls(location):
+    """mic's default stencil is symmetric next to a wall: a linear field is exact at every point off the
+    walls; the truncated (textbook) stencil is off by 0.098 dy |grad| at the first row of centres."""
+    grid = Grid(21, 17, x1=1.3)
+    markers = Markers.seed(grid, 16, "regular")
+    xp, yp = grid.axes(location)
+    X, Y = np.meshgrid(xp, yp)
+    exact = 0.3 + 2.0 * X - 1.5 * Y
+    v = 0.3 + 2.0 * markers.x - 1.5 * markers.y
+    sym = interpolators.create("mic").to_grid(markers, v, grid, location)
+    off_walls = np.ones(exact.shape, bool)
+    off_walls[:, [0, -1]] &= not np.isclose(xp[0], grid.x0)
+    off_walls[[0, -1], :] &= not np.isclose(yp[0], grid.y0)
+    np.testing.assert_allclose(sym[off_walls], exact[off_walls], atol=1e-12)
+    trunc = interpolators.create("mic", {"boundary": "truncated"}).to_grid(markers, v, grid, location)
+    if location == "centres":
+        # first row above the bottom: the markers above the point (interior side) weigh more
+        np.testing.assert_allclose(trunc[0, 1:-1] - exact[0, 1:-1], -1.5 * 0.098214 * grid.dy, rtol=1e-4)
+    assert np.abs(trunc - exact).max() > 0.05 * grid.dy
+
+
 def test_mls_is_not_bounds_preserving():
     """A jump just inside the boundary: the one-sided linear fit at the boundary nodes undershoots."""
     grid = Grid(11, 11)
