@@ -43,7 +43,6 @@ from pathlib import Path
 
 import numpy as np
 
-from fdmm.checkpoint import load_checkpoint
 from fdmm.config import YEAR, load_model, rayleigh_number
 from fdmm.output import read_csv
 from fdmm.runner import Runner
@@ -110,13 +109,9 @@ def run_case(args, name: str, n: int, contrast: float | None) -> dict:
     elif coarse is not None:
         # Start from the coarser run's latest state (the markers carry it), re-seeded to
         # markers.per_cell; the table then holds this resolution's steps only.
-        state = load_checkpoint(coarse)
-        model = Model(load_model(state.config_toml, overrides=overrides), markers=state.markers,
-                      rng_state=state.rng_state)
-        model.step, model.time = state.step, state.time
-        model.refill_markers(min_per_cell=model.config.markers.per_cell)
-        runner = Runner(model, folder)
-        print(f"{name} at {n} nodes starts from {coarse} (step {state.step})", file=sys.stderr, flush=True)
+        runner = Runner.from_checkpoint(coarse, folder, overrides, history=False,
+                                        refill_to=load_model(name).markers.per_cell)
+        print(f"{name} at {n} nodes starts from {coarse} (step {runner.model.step})", file=sys.stderr, flush=True)
     else:
         runner = Runner(Model(load_model(name, overrides=overrides)), folder)
     model = runner.model

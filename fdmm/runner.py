@@ -130,22 +130,26 @@ class Runner:
         write_text(self.out / "model.toml", model.config.to_toml())
 
     @classmethod
-    def from_checkpoint(cls, path, out=None, overrides=None) -> "Runner":
+    def from_checkpoint(cls, path, out=None, overrides=None, *, refill_to: int | None = None,
+                        history: bool = True) -> "Runner":
         """Continue the run saved in checkpoint ``path`` (in its folder unless ``out`` is given).
 
         ``overrides`` (``"key=value"`` strings) change the model on the way; a changed
         ``[domain]`` (e.g. a finer grid) continues with the checkpoint's markers, refilled
-        by population control to ``markers.min_per_cell`` before the first step (raise it
-        to re-seed the finer cells densely); ``regrid_report`` then holds what was added.
+        by population control before the first step to ``refill_to`` markers per cell
+        (default ``markers.min_per_cell``); ``regrid_report`` then holds what was added.
+        ``history=False`` starts the diagnostics and ParaView collections afresh (a new
+        resolution's own table), keeping the checkpoint's step and time.
         """
         state = load_checkpoint(path)
-        cfg = load_model(state.config_toml, overrides=overrides or None)
+        saved = load_model(state.config_toml)
+        cfg = load_model(state.config_toml, overrides=overrides) if overrides else saved
         model = Model(cfg, markers=state.markers, rng_state=state.rng_state)
         model.step, model.time = state.step, state.time
-        regrid = cfg.domain != load_model(state.config_toml).domain
-        report = model.refill_markers() if regrid else None
+        regrid = cfg.domain != saved.domain
+        report = model.refill_markers(refill_to) if regrid else None
         out = Path(out) if out is not None else Path(path).parent
-        runner = cls(model, out, state.rows, state.collections)
+        runner = cls(model, out, state.rows if history else None, state.collections if history else None)
         if regrid:
             runner.regrid_report = report
             # the steady-state test starts afresh on the new grid (earlier rows are another resolution)
