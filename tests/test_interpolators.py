@@ -360,12 +360,55 @@ def test_mls_fixed_and_general_to_markers_stencils_agree(grid):
     markers = Markers.seed(grid, 9, "random", seed=8)
     field = grid.sample(lambda X, Y: np.sin(4 * X) + Y**2, "vy")
     xp, yp = grid.axes("vy")
-    radius = 2 * min(grid.dx, grid.dy)
     a = np.empty(len(markers))
     b = np.empty(len(markers))
-    args = (field, xp, yp, 1 / grid.dx, 1 / grid.dy, markers.x, markers.y, radius, 1e4)
+    args = (field, xp, yp, 1 / grid.dx, 1 / grid.dy, markers.x, markers.y, 2 * grid.dx, 2 * grid.dy, 1e4)
     assert mls._to_markers(*args, a) == mls._to_markers_4x4(*args, b)
     np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-14)
+
+
+@pytest.mark.parametrize("h_factor_markers", [1.0, 1.5], ids=["4x4", "general"])
+def test_mls_to_markers_falls_back_to_shepard(h_factor_markers):
+    """``max_condition = 1`` rejects every fit (cond >= 1 always): each marker gets the Shepard value."""
+    from interpolators.mls import _weight
+
+    grid = Grid(8, 8)
+    markers = Markers.seed(grid, 4, "jittered", seed=5)
+    field = grid.sample(lambda X, Y: X**2 + np.sin(3 * Y), "nodes")
+    scheme = create("mls", max_condition=1.0, h_factor_markers=h_factor_markers)
+    got = scheme.to_markers(field, grid, "nodes", markers)
+    assert scheme.diagnostics["mls_fallback_markers"] == len(markers)
+    xp, yp = grid.axes("nodes")
+    X, Y = np.meshgrid(xp, yp)
+    r = 2 * h_factor_markers * grid.dx
+    for m in range(len(markers)):
+        sx, sy = np.abs(X - markers.x[m]) / r, np.abs(Y - markers.y[m]) / r
+        w = np.where(sx < 1, _weight(np.minimum(sx, 1.0)), 0.0) * np.where(sy < 1, _weight(np.minimum(sy, 1.0)), 0.0)
+        assert got[m] == pytest.approx((w * field).sum() / w.sum(), rel=1e-12)
+    default = create("mls", h_factor_markers=h_factor_markers)
+    default.to_markers(field, grid, "nodes", markers)
+    assert default.diagnostics["mls_fallback_markers"] == 0
+
+
+def test_mls_to_markers_is_the_weighted_least_squares_fit():
+    """Against a direct 3 x 3 weighted least-squares solve with the tensor-product Wendland weight."""
+    from interpolators.mls import _weight
+
+    grid = Grid(9, 7, x1=1.3)
+    markers = Markers.seed(grid, 4, "random", seed=3)
+    field = grid.sample(lambda X, Y: np.exp(X) * np.cos(3 * Y), "centres")
+    scheme = create("mls")
+    got = scheme.to_markers(field, grid, "centres", markers)
+    xp, yp = grid.axes("centres")
+    X, Y = np.meshgrid(xp, yp)
+    rx, ry = 2 * grid.dx, 2 * grid.dy
+    for m in range(0, len(markers), 7):
+        x, y = markers.x[m], markers.y[m]
+        sx, sy = np.abs(X - x) / rx, np.abs(Y - y) / ry
+        w = np.where(sx < 1, _weight(np.minimum(sx, 1.0)), 0.0) * np.where(sy < 1, _weight(np.minimum(sy, 1.0)), 0.0)
+        A = np.stack([np.ones(w.size), (X - x).ravel(), (Y - y).ravel()], axis=1)
+        coef = np.linalg.solve(A.T @ (w.ravel()[:, None] * A), A.T @ (w.ravel() * field.ravel()))
+        assert got[m] == pytest.approx(coef[0], rel=1e-11, abs=1e-12), m
 
 
 @pytest.mark.parametrize("grid", [Grid(3, 3), Grid(4, 3), Grid(3, 5, x1=2.0)], ids=["3x3", "4x3", "3x5"])
