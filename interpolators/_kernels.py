@@ -70,7 +70,7 @@ def point_range(x, r, x0, inv_d, n):
 # ----------------------------------------------------------------------------
 @njit(inline="always")
 def sph_to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy,
-                radius, rbx, rby, inv_h2, shape2, out, wsum):
+                radius, rbx, rby, inv_h2, shape2, fx, fy, out, wsum):
     """Shepard-normalised kernel sums ``sum w v / sum w`` at every grid point.
 
     Parameters
@@ -91,6 +91,10 @@ def sph_to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy,
         ``1 / h^2``; the kernel is ``shape2(r^2 / h^2)`` for ``r < R`` and 0 beyond.
     shape2 : njit function
         Un-normalised kernel profile as a function of ``q^2``, called for ``0 <= q <= R / h`` only.
+    fx, fy : 1-D float64
+        Per-column and per-row factors on the offsets (:func:`interpolators.base.wall_scales`):
+        the kernel of point ``(i, j)`` is that of ``(fx[i] dx, fy[j] dy)``; 1 for the
+        isotropic disc, ``R / d`` to end the support at a wall ``d`` away.
     out, wsum : 2-D float64, shape ``(yp.size, xp.size)``
         Receive the normalised value (0 where empty) and ``sum w``.
     """
@@ -98,17 +102,19 @@ def sph_to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy,
     npx = xp.size
     for j in prange(yp.size):
         py = yp[j]
+        gy = fy[j]
         by0, by1 = block_range(offy + refine * j, rby, nby)
         for i in range(npx):
             px = xp[i]
+            gx = fx[i]
             bx0, bx1 = block_range(offx + refine * i, rbx, nbx)
             sw = 0.0
             swv = 0.0
             for by in range(by0, by1 + 1):
                 row = by * nbx
                 for k in range(cell_start[row + bx0], cell_start[row + bx1 + 1]):
-                    ddx = xs[k] - px
-                    ddy = ys[k] - py
+                    ddx = (xs[k] - px) * gx
+                    ddy = (ys[k] - py) * gy
                     r2 = ddx * ddx + ddy * ddy
                     # branch-free (vectorises): evaluate at min(r, R), then mask
                     w = shape2(min(r2, r2max) * inv_h2)

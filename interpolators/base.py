@@ -229,6 +229,22 @@ def fixed_stencil_fits(radius: float, grid: Grid, shape: tuple[int, int]) -> boo
     return radius <= 2.0 * min(grid.dx, grid.dy) * (1.0 + 1e-12) and min(shape) >= 4
 
 
+def wall_scales(points: np.ndarray, lo: float, hi: float, radius: float, symmetric: bool) -> np.ndarray:
+    """Per-point factors on one axis's offsets that keep a support of ``radius`` symmetric next to the walls.
+
+    ``R / d`` for a point at distance ``0 < d < R`` from the nearer wall ``lo`` or ``hi``
+    (the support along this axis then ends at the wall), 1 elsewhere: on a wall, outside
+    the domain (ghost points) or when ``symmetric`` is False.
+    """
+    f = np.ones(points.size)
+    if symmetric:
+        d = np.minimum(points - lo, hi - points)
+        tol = 1e-9 * (hi - lo)
+        near = (d > tol) & (d < radius * (1.0 - 1e-12))
+        f[near] = radius / d[near]
+    return f
+
+
 def lattice(grid: Grid, location: str, refine: int = INDEX_REFINE) -> tuple[np.ndarray, np.ndarray, int, int]:
     """Point coordinates of ``location`` and the index-cell offset of its point ``(0, 0)``.
 
@@ -551,12 +567,25 @@ class SPHParameters(InterpolatorParameters):
         lattice has flat spots at the points and is only first order; from about
         ``h_m = dx`` on, the lattice sums approximate the kernel's vanishing first
         moment and the interpolation is second order in the interior.
+    boundary : {"symmetric", "truncated"}
+        To grid, points closer to a wall than the support radius ``R`` (the first rows of
+        centres, vx or vy points): ``"symmetric"`` (default) shrinks the support along that
+        axis to the distance ``d`` to the wall (the kernel of ``(dx, dy R / d)``), so it
+        stays symmetric about the point and inside the domain; ``"truncated"`` cuts the
+        disc at the wall (one-sided: a linear field's Shepard mean is biased toward the
+        interior, e.g. ``0.021 dy |grad|`` for ``sph-cubic`` at the first row of centres).
+        Points on a wall keep the one-sided support either way.
     """
 
     h_factor: float = dataclasses.field(
         default=0.5, metadata={"doc": "to grid: smoothing length h = h_factor * max(dx, dy); support radius 2h"})
     h_factor_markers: float = dataclasses.field(
         default=1.0, metadata={"doc": "to markers: smoothing length h = h_factor_markers * max(dx, dy)"})
+    boundary: Literal["symmetric", "truncated"] = dataclasses.field(
+        default="symmetric",
+        metadata={"doc": "to grid, next to a wall: 'symmetric' shrinks the support along that axis to the "
+                         "distance to the wall (unbiased for linear fields); 'truncated' cuts the disc at the "
+                         "wall (one-sided, biased toward the interior)"})
 
     def validate(self) -> None:
         super().validate()
@@ -579,7 +608,7 @@ class SPHInterpolator(Interpolator):
     Parameters: ClassVar[type[InterpolatorParameters]] = SPHParameters
 
     #: numba entry points ``(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy,
-    #: radius, rbx, rby, inv_h2, out, wsum)`` and (twice: general, and fixed 4 x 4 stencil
+    #: radius, rbx, rby, inv_h2, fx, fy, out, wsum)`` (``fx, fy``: :func:`wall_scales`) and (twice: general, and fixed 4 x 4 stencil
     #: for ``R <= 2 min(dx, dy)``) ``(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2,
     #: out)``, ``inv_h2 = 1 / h^2``; set by each scheme module.
     _to_grid_kernel: ClassVar[Any] = None
@@ -630,8 +659,11 @@ class SPHInterpolator(Interpolator):
         h = self.smoothing_length(grid)
         radius = self.support_q() * h
         bdx, bdy = index.bin_size
+        symmetric = self.params.boundary == "symmetric"
+        fx = wall_scales(xp, grid.x0, grid.x1, radius, symmetric)
+        fy = wall_scales(yp, grid.y0, grid.y1, radius, symmetric)
         self._grid_fn(xs, ys, vs, index.cell_start, index.nbx, index.nby, index.refine, xp, yp, offx, offy,
-                      radius, radius / bdx, radius / bdy, 1.0 / h**2, out, wsum)
+                      radius, radius / bdx, radius / bdy, 1.0 / h**2, fx, fy, out, wsum)
 
     def _interpolate(self, field, grid, location, x, y, out) -> None:
         xp, yp = grid.axes(location)

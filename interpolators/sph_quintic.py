@@ -39,9 +39,10 @@ def _f2(q2):
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
-def _to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, radius, rbx, rby, inv_h2, out, wsum):
+def _to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, radius, rbx, rby, inv_h2, fx, fy,
+             out, wsum):
     sph_to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, radius, rbx, rby, inv_h2, _f2,
-                out, wsum)
+                fx, fy, out, wsum)
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)

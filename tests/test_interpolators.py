@@ -673,3 +673,35 @@ def test_mic_one_cell_counts_markers_on_the_stencil_edge_for_both_points():
     out = scheme.to_grid(m, 2.0 * m.x - m.y, grid, "nodes")
     X, Y = grid.coords("nodes")
     np.testing.assert_allclose(out[1:-1, 1:-1], (2.0 * X - Y)[1:-1, 1:-1], atol=1e-12)
+
+
+@pytest.mark.parametrize("location", LOCATIONS)
+@pytest.mark.parametrize("name", [n for n in SCHEMES if n.startswith("sph-")])
+def test_sph_support_next_to_walls(name, location):
+    """The SPH default support is symmetric next to a wall: a linear field is exact at every point off the
+    walls (regular markers); the truncated disc is biased toward the interior at the first rows."""
+    grid = Grid(21, 17, x1=1.3)
+    markers = Markers.seed(grid, 16, "regular")
+    xp, yp = grid.axes(location)
+    X, Y = np.meshgrid(xp, yp)
+    exact = 0.3 + 2.0 * X - 1.5 * Y
+    v = 0.3 + 2.0 * markers.x - 1.5 * markers.y
+    sym = interpolators.create(name).to_grid(markers, v, grid, location)
+    off_walls = np.ones(exact.shape, bool)
+    off_walls[:, [0, -1]] &= not np.isclose(xp[0], grid.x0)
+    off_walls[[0, -1], :] &= not np.isclose(yp[0], grid.y0)
+    np.testing.assert_allclose(sym[off_walls], exact[off_walls], atol=1e-12)
+    trunc = interpolators.create(name, {"boundary": "truncated"}).to_grid(markers, v, grid, location)
+    if location in ("centres", "vx"):
+        # first row above the bottom wall: the markers above the point (interior side) weigh more,
+        # so the mean of the decreasing field comes out too low
+        assert (trunc[0, 1:-1] - exact[0, 1:-1] < -1e-3 * grid.dy).all()
+    assert np.abs(trunc - exact).max() > 1e-3 * grid.dy
+
+
+def test_wall_scales():
+    from interpolators.base import wall_scales
+
+    p = np.array([-0.05, 0.0, 0.05, 0.1, 0.5, 0.95, 1.0])
+    np.testing.assert_allclose(wall_scales(p, 0.0, 1.0, 0.1, True), [1, 1, 2, 1, 1, 2, 1])
+    np.testing.assert_array_equal(wall_scales(p, 0.0, 1.0, 0.1, False), np.ones(p.size))
