@@ -232,9 +232,23 @@ def fixed_stencil_fits(radius: float, grid: Grid, shape: tuple[int, int]) -> boo
 def wall_scales(points: np.ndarray, lo: float, hi: float, radius: float, symmetric: bool) -> np.ndarray:
     """Per-point factors on one axis's offsets that keep a support of ``radius`` symmetric next to the walls.
 
-    ``R / d`` for a point at distance ``0 < d < R`` from the nearer wall ``lo`` or ``hi``
-    (the support along this axis then ends at the wall), 1 elsewhere: on a wall, outside
-    the domain (ghost points) or when ``symmetric`` is False.
+    Parameters
+    ----------
+    points : ndarray
+        Coordinates of a location's points along one axis.
+    lo, hi : float
+        The domain's walls on that axis.
+    radius : float
+        Support radius ``R``.
+    symmetric : bool
+        False gives all ones (the truncated, one-sided support).
+
+    Returns
+    -------
+    ndarray
+        ``R / d`` for a point at distance ``0 < d < R`` from the nearer wall (the support
+        along this axis then ends at the wall), 1 elsewhere: on a wall, outside the domain
+        (ghost points) and far from the walls.
     """
     f = np.ones(points.size)
     if symmetric:
