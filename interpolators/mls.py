@@ -186,6 +186,24 @@ def _slopes(mx, vx, my, vy, max_condition):
     return (mx / vx if ok else 0.0), (my / vy if ok else 0.0), (0 if ok else 1)
 
 
+@njit(inline="always")
+def _axis_moments(points, lo, hi, c, inv_r):
+    """Total weight, weighted mean and variance of the scaled offsets ``(points[lo..hi] - c) inv_r`` (two passes)."""
+    s0 = 0.0
+    s1 = 0.0
+    for i in range(lo, hi + 1):
+        d = (points[i] - c) * inv_r
+        w = _axis_weight(d)
+        s0 += w
+        s1 += w * d
+    mean = s1 / s0
+    var = 0.0
+    for i in range(lo, hi + 1):
+        d = (points[i] - c) * inv_r
+        var += _axis_weight(d) * (d - mean) * (d - mean)
+    return s0, mean, var / s0
+
+
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
 def _to_markers(field, xp, yp, inv_dx, inv_dy, xm, ym, rx, ry, max_condition, out):
     """MLS fit over the grid points within ``rx`` (along x) and ``ry`` (along y) of each marker.
@@ -209,43 +227,21 @@ def _to_markers(field, xp, yp, inv_dx, inv_dy, xm, ym, rx, ry, max_condition, ou
             out[m] = np.nan
             continue
         v_ref = field[j0, i0]
-        sx0 = 0.0
-        sx1 = 0.0
-        for i in range(i0, i1 + 1):
-            d = (xp[i] - x) * irx
-            w = _axis_weight(d)
-            sx0 += w
-            sx1 += w * d
-        sy0 = 0.0
-        sy1 = 0.0
-        for j in range(j0, j1 + 1):
-            d = (yp[j] - y) * iry
-            w = _axis_weight(d)
-            sy0 += w
-            sy1 += w * d
-        mx = sx1 / sx0
-        my = sy1 / sy0
-        vx = 0.0
-        for i in range(i0, i1 + 1):
-            d = (xp[i] - x) * irx
-            vx += _axis_weight(d) * (d - mx) * (d - mx)
-        vy = 0.0
-        for j in range(j0, j1 + 1):
-            d = (yp[j] - y) * iry
-            vy += _axis_weight(d) * (d - my) * (d - my)
-        kx, ky, fallback = _slopes(mx, vx / sx0, my, vy / sy0, max_condition)
+        sx0, mx, vx = _axis_moments(xp, i0, i1, x, irx)
+        sy0, my, vy = _axis_moments(yp, j0, j1, y, iry)
+        kx, ky, fallback = _slopes(mx, vx, my, vy, max_condition)
         acc = 0.0
         for j in range(j0, j1 + 1):
-            e = (yp[j] - y) * iry - my
-            q = _axis_weight(e + my) / sy0
-            qq = -ky * q * e
+            e = (yp[j] - y) * iry
+            q = _axis_weight(e) / sy0
+            qq = -ky * q * (e - my)
             ra = 0.0
             rb = 0.0
             for i in range(i0, i1 + 1):
-                d = (xp[i] - x) * irx - mx
-                pw = _axis_weight(d + mx) / sx0
+                d = (xp[i] - x) * irx
+                pw = _axis_weight(d) / sx0
                 f = field[j, i] - v_ref
-                ra += pw * (1.0 - kx * d) * f
+                ra += pw * (1.0 - kx * (d - mx)) * f
                 rb += pw * f
             acc += q * ra + qq * rb
         out[m] = v_ref + acc

@@ -430,22 +430,32 @@ def test_to_markers_on_lattices_smaller_than_the_fixed_stencil(name, grid):
             assert f.min() - 1e-14 <= v.min() and v.max() <= f.max() + 1e-14
 
 
-@pytest.mark.parametrize("location", ["centres", "vx", "vy"])
-def test_mic_stencil_next_to_walls(location):
-    """mic's default stencil is symmetric next to a wall: a linear field is exact at every point off the
-    walls; the truncated (textbook) stencil is off by 0.098 dy |grad| at the first row of centres."""
+def _linear_field_next_to_walls(name: str, location: str):
+    """A linear field from 16 regular markers per cell with both wall treatments of ``name``.
+
+    Asserts the default (symmetric) result is exact off the walls; returns the grid, the
+    exact values and the truncated result.
+    """
     grid = Grid(21, 17, x1=1.3)
     markers = Markers.seed(grid, 16, "regular")
     xp, yp = grid.axes(location)
     X, Y = np.meshgrid(xp, yp)
     exact = 0.3 + 2.0 * X - 1.5 * Y
     v = 0.3 + 2.0 * markers.x - 1.5 * markers.y
-    sym = interpolators.create("mic").to_grid(markers, v, grid, location)
+    sym = interpolators.create(name).to_grid(markers, v, grid, location)
     off_walls = np.ones(exact.shape, bool)
     off_walls[:, [0, -1]] &= not np.isclose(xp[0], grid.x0)
     off_walls[[0, -1], :] &= not np.isclose(yp[0], grid.y0)
     np.testing.assert_allclose(sym[off_walls], exact[off_walls], atol=1e-12)
-    trunc = interpolators.create("mic", {"boundary": "truncated"}).to_grid(markers, v, grid, location)
+    trunc = interpolators.create(name, {"boundary": "truncated"}).to_grid(markers, v, grid, location)
+    return grid, exact, trunc
+
+
+@pytest.mark.parametrize("location", ["centres", "vx", "vy"])
+def test_mic_stencil_next_to_walls(location):
+    """mic's default stencil is symmetric next to a wall: a linear field is exact at every point off the
+    walls; the truncated (textbook) stencil is off by 0.098 dy |grad| at the first row of centres."""
+    grid, exact, trunc = _linear_field_next_to_walls("mic", location)
     if location == "centres":
         # first row above the bottom: the markers above the point (interior side) weigh more
         np.testing.assert_allclose(trunc[0, 1:-1] - exact[0, 1:-1], -1.5 * 0.098214 * grid.dy, rtol=1e-4)
@@ -680,18 +690,7 @@ def test_mic_one_cell_counts_markers_on_the_stencil_edge_for_both_points():
 def test_sph_support_next_to_walls(name, location):
     """The SPH default support is symmetric next to a wall: a linear field is exact at every point off the
     walls (regular markers); the truncated disc is biased toward the interior at the first rows."""
-    grid = Grid(21, 17, x1=1.3)
-    markers = Markers.seed(grid, 16, "regular")
-    xp, yp = grid.axes(location)
-    X, Y = np.meshgrid(xp, yp)
-    exact = 0.3 + 2.0 * X - 1.5 * Y
-    v = 0.3 + 2.0 * markers.x - 1.5 * markers.y
-    sym = interpolators.create(name).to_grid(markers, v, grid, location)
-    off_walls = np.ones(exact.shape, bool)
-    off_walls[:, [0, -1]] &= not np.isclose(xp[0], grid.x0)
-    off_walls[[0, -1], :] &= not np.isclose(yp[0], grid.y0)
-    np.testing.assert_allclose(sym[off_walls], exact[off_walls], atol=1e-12)
-    trunc = interpolators.create(name, {"boundary": "truncated"}).to_grid(markers, v, grid, location)
+    grid, exact, trunc = _linear_field_next_to_walls(name, location)
     if location in ("centres", "vx"):
         # first row above the bottom wall: the markers above the point (interior side) weigh more,
         # so the mean of the decreasing field comes out too low
