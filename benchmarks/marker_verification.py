@@ -34,9 +34,9 @@ from pathlib import Path
 
 import numpy as np
 
-import interpolators
-import interpolators.base
-from verification.cases import get_case, marker_materials, observed_orders, run_case
+from fdmm import interpolators
+from fdmm.interpolators.base import EmptySupportError
+from fdmm.verification.cases import get_case, marker_materials, observed_orders, run_case
 
 DEFAULT_CASES = ["solkz", "solcx", "solvi-0.2", "solvi-0.5"]
 FIELDS = ("vx", "vy", "p")
@@ -133,7 +133,7 @@ def run_one(name: str, params: dict, n: int, scheme: tuple[str, dict | None] | N
         try:
             mat, info = marker_materials(case, grid, scheme[0], per_cell, seed, layout, averaging,
                                          interpolator_params=scheme[1], **params)
-        except interpolators.base.EmptySupportError:
+        except EmptySupportError:
             # e.g. mic 1-cell with few random markers: a wall node's half box can be empty
             retried = True
             mat, info = marker_materials(case, grid, scheme[0], per_cell, seed, layout, averaging,

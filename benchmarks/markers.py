@@ -30,7 +30,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-import interpolators
+from fdmm import interpolators
 from fdmm.grid import Grid
 from fdmm.markers import Markers
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from fdmm import linalg
 from fdmm.stokes import StokesAssembler
-from verification.cases import get_case, grid_materials
+from fdmm.verification.cases import get_case, grid_materials
 
 
 def best_of(fn, repeat):

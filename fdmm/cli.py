@@ -48,7 +48,7 @@ def _format_table(results: list[dict]) -> str:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from verification import cases as vc
+    from fdmm.verification import cases as vc
 
     names = args.case or list(vc.CASES)
     for n in names:
@@ -127,8 +127,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_crosscheck(args: argparse.Namespace) -> int:
-    from verification import fe
-    from verification.crosscheck import crosscheck
+    from fdmm.verification import fe
+    from fdmm.verification.crosscheck import crosscheck
 
     ok, reason = fe.available(args.fe)
     if not ok:
@@ -151,7 +151,7 @@ def _cmd_crosscheck(args: argparse.Namespace) -> int:
 
 
 def _cmd_interpolators(args: argparse.Namespace) -> int:
-    import interpolators
+    from fdmm import interpolators
 
     info = interpolators.describe()
     if args.json:
@@ -166,9 +166,9 @@ def _cmd_interpolators(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     import time
 
-    from verification import report as vr
-    from verification.report_figures import make_figures
-    from verification.report_html import write_index
+    from fdmm.verification import report as vr
+    from fdmm.verification.report_figures import make_figures
+    from fdmm.verification.report_html import write_index
 
     overrides = {}
     if args.resolutions:

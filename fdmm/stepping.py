@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-import interpolators
+from fdmm import interpolators
 from fdmm import subgrid
 from fdmm.advection import advect, courant_dt
 from fdmm.config import ModelConfig, initial_temperature, layout_phase

@@ -25,19 +25,19 @@ import warnings
 from importlib.metadata import entry_points
 from typing import Any, Mapping
 
-from interpolators.base import Interpolator, InterpolatorError
+from fdmm.interpolators.base import Interpolator, InterpolatorError
 
 #: Entry-point group searched for third-party schemes.
 ENTRY_POINT_GROUP = "fdmm.interpolators"
 
 #: Modules of the built-in schemes, in the order :func:`available` lists them.
 BUILTIN_MODULES: tuple[str, ...] = (
-    "interpolators.mic",
-    "interpolators.sph_gaussian",
-    "interpolators.sph_quadratic",
-    "interpolators.sph_cubic",
-    "interpolators.sph_quintic",
-    "interpolators.mls",
+    "fdmm.interpolators.mic",
+    "fdmm.interpolators.sph_gaussian",
+    "fdmm.interpolators.sph_quadratic",
+    "fdmm.interpolators.sph_cubic",
+    "fdmm.interpolators.sph_quintic",
+    "fdmm.interpolators.mls",
 )
 
 
@@ -226,3 +226,48 @@ def create(name: str, params: Mapping[str, Any] | None = None) -> Interpolator:
         Unknown parameter key (lists the allowed ones) or invalid value.
     """
     return get(name).from_config(params)
+
+
+def parameter_problems(name: str, params: Mapping[str, Any] | None = None) -> list[tuple[str, str]]:
+    """Every problem with a scheme name and its parameters, without building the scheme.
+
+    The model-file validation (:mod:`fdmm.config`) calls this so that registry errors are
+    collected with the file's other problems.
+
+    Parameters
+    ----------
+    name : str
+        Scheme name.
+    params : mapping, optional
+        Parameter values as in a model file.
+
+    Returns
+    -------
+    list of (str, str)
+        ``(key, message)`` pairs; ``key`` is ``"name"`` or a parameter name, the message
+        names the bad value and the allowed ones (with the nearest spelling where there is
+        one). Empty when ``name`` and ``params`` are valid.
+    """
+    import difflib
+
+    _load()
+    if name not in _registry:
+        close = difflib.get_close_matches(str(name), _ordered(), n=1, cutoff=0.6)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        return [("name", f"unknown interpolator {name!r}{hint} (available: {', '.join(_ordered())})")]
+    cls = _registry[name]
+    allowed = list(cls.Parameters.defaults())
+    params = dict(params or {})
+    problems = []
+    for key in params:
+        if key not in allowed:
+            close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            problems.append((key, f"unknown parameter {key!r} of interpolator {name!r}{hint} "
+                                  f"(allowed: {', '.join(allowed)})"))
+    known = {k: v for k, v in params.items() if k in allowed}
+    try:
+        cls.Parameters.from_mapping(known, name)
+    except InterpolatorError as exc:
+        problems.append(("", str(exc)))
+    return problems

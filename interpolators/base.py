@@ -42,7 +42,7 @@ import numpy as np
 
 from fdmm.grid import LOCATIONS, Grid
 from fdmm.markers import CellIndex, Markers
-from interpolators import _kernels
+from fdmm.interpolators import _kernels
 
 #: Averaging names accepted by :meth:`Interpolator.to_grid`.
 AVERAGINGS: tuple[str, ...] = ("arithmetic", "harmonic", "geometric")

@@ -27,9 +27,9 @@ from typing import ClassVar, Literal
 
 from numba import njit, prange
 
-from interpolators import register
-from interpolators._kernels import FASTMATH, block_range
-from interpolators.base import Interpolator, InterpolatorParameters, lattice
+from fdmm.interpolators import register
+from fdmm.interpolators._kernels import FASTMATH, block_range
+from fdmm.interpolators.base import Interpolator, InterpolatorParameters, lattice
 
 
 @njit(inline="always")

@@ -42,9 +42,9 @@ from typing import ClassVar
 import numpy as np
 from numba import njit, prange
 
-from interpolators import register
-from interpolators._kernels import FASTMATH, block4_start, block_range, point_range
-from interpolators.base import Interpolator, InterpolatorParameters, ParameterError, lattice
+from fdmm.interpolators import register
+from fdmm.interpolators._kernels import FASTMATH, block4_start, block_range, point_range
+from fdmm.interpolators.base import Interpolator, InterpolatorParameters, ParameterError, lattice
 
 
 @njit(inline="always")

@@ -21,9 +21,9 @@ from typing import Any, ClassVar
 
 from numba import njit
 
-from interpolators import register
-from interpolators._kernels import FASTMATH, sph_to_grid, sph_to_markers, sph_to_markers_4x4_separable
-from interpolators.base import InterpolatorParameters, ParameterError, SPHInterpolator, SPHParameters
+from fdmm.interpolators import register
+from fdmm.interpolators._kernels import FASTMATH, sph_to_grid, sph_to_markers, sph_to_markers_4x4_separable
+from fdmm.interpolators.base import InterpolatorParameters, ParameterError, SPHInterpolator, SPHParameters
 
 #: Scaling and squaring: exp(-s) = (exp(-s / 2^7))^(2^7), the inner exp by its degree-10 Taylor polynomial.
 _SQUARINGS = 7

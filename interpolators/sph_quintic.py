@@ -17,9 +17,9 @@ from typing import Any, ClassVar
 
 from numba import njit
 
-from interpolators import register
-from interpolators._kernels import FASTMATH, sph_to_grid, sph_to_markers, sph_to_markers_4x4_rows
-from interpolators.base import SPHInterpolator
+from fdmm.interpolators import register
+from fdmm.interpolators._kernels import FASTMATH, sph_to_grid, sph_to_markers, sph_to_markers_4x4_rows
+from fdmm.interpolators.base import SPHInterpolator
 
 
 def profile(q):

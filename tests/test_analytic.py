@@ -14,7 +14,7 @@ import importlib
 import numpy as np
 import pytest
 
-import verification.analytic as va
+import fdmm.verification.analytic as va
 
 solcx, solkz, solvi = va.solcx, va.solkz, va.solvi
 
@@ -103,7 +103,7 @@ def test_api_shapes_and_keys(sol):
 
 def test_submodules_importable():
     for name in ("solcx", "solkz", "solvi"):
-        mod = importlib.import_module(f"verification.analytic.{name}")
+        mod = importlib.import_module(f"fdmm.verification.analytic.{name}")
         assert va.MODULES[name] is mod
         assert mod.DOMAIN == getattr(va, name).DOMAIN
         assert callable(mod.viscosity) and callable(mod.density)

@@ -356,7 +356,7 @@ def test_annotated_example_in_the_docs_loads():
 
 
 def test_viscosity_averagings_match_the_interpolators():
-    base = pytest.importorskip("interpolators.base")
+    base = pytest.importorskip("fdmm.interpolators.base")
     from fdmm.config import VISCOSITY_AVERAGINGS
 
     assert tuple(base.AVERAGINGS) == VISCOSITY_AVERAGINGS

@@ -11,7 +11,7 @@ import pytest
 
 from fdmm.grid import Grid
 from fdmm.stokes import StokesSolver
-from verification.cases import get_case, grid_materials, measure_errors
+from fdmm.verification.cases import get_case, grid_materials, measure_errors
 
 L, ETA0, RHO0, G = 500e3, 1e21, 100.0, 9.81
 

@@ -7,9 +7,9 @@ import textwrap
 import numpy as np
 import pytest
 
-from verification.fe import fenicsx_runner as fr
-from verification.fe.meshes import fitted_slope, get_case
-from verification.fe.skfem_q2p1 import solve as skfem_solve
+from fdmm.verification.fe import fenicsx_runner as fr
+from fdmm.verification.fe.meshes import fitted_slope, get_case
+from fdmm.verification.fe.skfem_q2p1 import solve as skfem_solve
 
 OK, REASON = fr.available()
 needs_dolfinx = pytest.mark.skipif(not OK, reason=f"DOLFINx unavailable: {REASON}")
@@ -176,7 +176,7 @@ def test_unavailable_interpreter_is_reported(monkeypatch):
 
 @needs_dolfinx
 def test_backend_dispatcher_fenicsx(solkz_runs):
-    import verification.fe as fe
+    import fdmm.verification.fe as fe
 
     r = fe.solve("fenicsx", "solkz", 8, points=(np.array([0.3]), np.array([0.6])))
     assert r["backend"] == "fenicsx" and r["solution"] is None

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from verification.fe.meshes import (case_mesh, fitted_slope, get_case, quadrature_errors,
+from fdmm.verification.fe.meshes import (case_mesh, fitted_slope, get_case, quadrature_errors,
                                     solvi_fitted_mesh, structured_mesh)
-from verification.fe.skfem_q2p1 import solve
+from fdmm.verification.fe.skfem_q2p1 import solve
 
 NS = (8, 16, 32)
 
@@ -157,7 +157,7 @@ def test_case_parameters_are_used():
 
 
 def test_backend_dispatcher_skfem():
-    import verification.fe as fe
+    import fdmm.verification.fe as fe
 
     assert fe.available("skfem")[0]
     r = fe.solve("skfem", "solkz", 8, points=(np.array([0.3]), np.array([0.6])))

@@ -13,7 +13,7 @@ import textwrap
 import numpy as np
 import pytest
 
-import interpolators
+from fdmm import interpolators
 from fdmm.grid import Grid
 from fdmm.markers import Markers
 
@@ -23,7 +23,7 @@ PLUGIN_MODULE = '''
 import dataclasses
 from typing import Literal
 
-from interpolators.mic import MIC, MICParameters
+from fdmm.interpolators.mic import MIC, MICParameters
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,7 +75,7 @@ def test_plugin_is_discovered_and_usable(plugin_on_path):
 
     cls = interpolators.get("mic-half")
     assert cls.__module__ == "fdmm_test_plugin"
-    from interpolators.mic import MIC
+    from fdmm.interpolators.mic import MIC
 
     assert interpolators.get("mic") is MIC  # the built-in keeps its name
 

@@ -15,10 +15,10 @@ import warnings
 import numpy as np
 import pytest
 
-import interpolators
+from fdmm import interpolators
 from fdmm.grid import LOCATIONS, Grid
 from fdmm.markers import Markers
-from interpolators.base import (
+from fdmm.interpolators.base import (
     AVERAGINGS,
     EmptySupportError,
     Interpolator,
@@ -355,7 +355,7 @@ def test_mls_harmonic_positivity_fallback():
 
 @pytest.mark.parametrize("grid", [Grid(12, 12), Grid(12, 10)], ids=["square", "stretched"])
 def test_mls_fixed_and_general_to_markers_stencils_agree(grid):
-    from interpolators import mls
+    from fdmm.interpolators import mls
 
     markers = Markers.seed(grid, 9, "random", seed=8)
     field = grid.sample(lambda X, Y: np.sin(4 * X) + Y**2, "vy")
@@ -370,7 +370,7 @@ def test_mls_fixed_and_general_to_markers_stencils_agree(grid):
 @pytest.mark.parametrize("h_factor_markers", [1.0, 1.5], ids=["4x4", "general"])
 def test_mls_to_markers_falls_back_to_shepard(h_factor_markers):
     """``max_condition = 1`` rejects every fit (cond >= 1 always): each marker gets the Shepard value."""
-    from interpolators.mls import _weight
+    from fdmm.interpolators.mls import _weight
 
     grid = Grid(8, 8)
     markers = Markers.seed(grid, 4, "jittered", seed=5)
@@ -392,7 +392,7 @@ def test_mls_to_markers_falls_back_to_shepard(h_factor_markers):
 
 def test_mls_to_markers_is_the_weighted_least_squares_fit():
     """Against a direct 3 x 3 weighted least-squares solve with the tensor-product Wendland weight."""
-    from interpolators.mls import _weight
+    from fdmm.interpolators.mls import _weight
 
     grid = Grid(9, 7, x1=1.3)
     markers = Markers.seed(grid, 4, "random", seed=3)
@@ -528,7 +528,7 @@ def test_kernel_positive_and_decreasing(name):
 
 
 def test_gaussian_profile_matches_numpy_exp():
-    from interpolators.sph_gaussian import profile
+    from fdmm.interpolators.sph_gaussian import profile
 
     q = np.linspace(0.0, 3.0, 30001)
     assert np.max(np.abs(profile(q) / np.exp(-q * q) - 1)) < 2e-14
@@ -699,7 +699,7 @@ def test_sph_support_next_to_walls(name, location):
 
 
 def test_wall_scales():
-    from interpolators.base import wall_scales
+    from fdmm.interpolators.base import wall_scales
 
     p = np.array([-0.05, 0.0, 0.05, 0.1, 0.5, 0.95, 1.0])
     np.testing.assert_allclose(wall_scales(p, 0.0, 1.0, 0.1, True), [1, 1, 2, 1, 1, 2, 1])

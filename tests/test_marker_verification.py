@@ -11,9 +11,9 @@ import json
 
 import pytest
 
-import interpolators
+from fdmm import interpolators
 from fdmm.cli import main
-from verification.cases import get_case, marker_materials, observed_orders, run_case
+from fdmm.verification.cases import get_case, marker_materials, observed_orders, run_case
 
 #: Every registered scheme (a new plugin is picked up automatically) plus MIC's 1-cell stencil.
 SCHEMES = [(name, None) for name in interpolators.available()] + [("mic", {"stencil": "1-cell"})]

@@ -217,7 +217,7 @@ def test_sixteen_million_markers_fit_and_sort():
     assert m.index.is_current(m)
     # 8 + 8 (x, y) + 8 (id) + 3 * 8 + 1 (fields) + 4 (cell) bytes per marker
     assert m.nbytes < 54 * len(m) + 10_000_000
-    import interpolators
+    from fdmm import interpolators
 
     for name in ("mic", "sph-cubic"):
         scheme = interpolators.create(name)

@@ -20,9 +20,9 @@ from html.parser import HTMLParser
 import numpy as np
 import pytest
 
-from verification import report as vr
-from verification.cases import CASES
-from verification.report_html import Num, Table, build_blocks, check_finite, render_html, render_markdown
+from fdmm.verification import report as vr
+from fdmm.verification.cases import CASES
+from fdmm.verification.report_html import Num, Table, build_blocks, check_finite, render_html, render_markdown
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 QUICK_LIMIT_S = 300.0  # the brief: --quick finishes within 5 minutes on two cores

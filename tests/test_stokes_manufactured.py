@@ -12,8 +12,8 @@ import pytest
 from fdmm.boundary import SideBC, VelocityBCs
 from fdmm.grid import Grid
 from fdmm.stokes import StokesAssembler, StokesSolver
-from verification.cases import error_norms
-from verification.manufactured import stream_function_solution
+from fdmm.verification.cases import error_norms
+from fdmm.verification.manufactured import stream_function_solution
 
 PI = np.pi
 

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-import interpolators
+from fdmm import interpolators
 from fdmm.config import ConfigError, load_model, rayleigh_number
 from fdmm.grid import Grid
 from fdmm.markers import Markers

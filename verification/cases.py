@@ -19,9 +19,9 @@ from fdmm.boundary import SideBC, VelocityBCs
 from fdmm.grid import Grid
 from fdmm.stokes import StokesSolution, StokesSolver
 # The package exposes the solution *functions* under the module names, so fetch the modules explicitly.
-_solcx = importlib.import_module("verification.analytic.solcx")
-_solkz = importlib.import_module("verification.analytic.solkz")
-_solvi = importlib.import_module("verification.analytic.solvi")
+_solcx = importlib.import_module("fdmm.verification.analytic.solcx")
+_solkz = importlib.import_module("fdmm.verification.analytic.solkz")
+_solvi = importlib.import_module("fdmm.verification.analytic.solvi")
 
 
 class CaseError(ValueError):
@@ -209,7 +209,7 @@ def marker_materials(case: Case, grid: Grid, interpolator: str = "mic", markers_
         ``markers`` (count), ``interpolator``, ``averaging``, ``layout``, ``seed``, timings, the
         scheme's diagnostics.
     """
-    import interpolators
+    from fdmm import interpolators
     from fdmm.markers import Markers
 
     p = case.params(**params)

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from verification import fe
-from verification.cases import error_norms, get_case, run_case
+from fdmm.verification import fe
+from fdmm.verification.cases import error_norms, get_case, run_case
 
 
 def crosscheck(case: str, fe_backend: str = "skfem", nx: int = 101, ne: int | None = None,

@@ -197,7 +197,7 @@ def case_variants(names: Iterable[str] | None = None) -> list[CaseVariant]:
     -------
     list of CaseVariant
     """
-    from verification.cases import CASES
+    from fdmm.verification.cases import CASES
 
     out = []
     for name in CASES:
@@ -419,7 +419,7 @@ def _exact_on_grid(case, grid, params) -> dict:
 
 def _fd_runs(variant: CaseVariant, cfg: ReportConfig, schemes: list[str], rec: _Recorder) -> tuple[list, dict]:
     """Every FD run of one variant; returns the records and the finest-resolution solutions to keep."""
-    from verification.cases import get_case, marker_materials, run_case
+    from fdmm.verification.cases import get_case, marker_materials, run_case
 
     case = get_case(variant.case)
     params = case.params(**variant.params)
@@ -535,8 +535,8 @@ def _domain_mean(case, params, m: int = 400) -> float:
 def _fe_runs(variant: CaseVariant, cfg: ReportConfig, backends: list[str], fd_sols: dict, rec: _Recorder) -> dict:
     """FE runs of one variant at every FE resolution; at the finest, sampled at the FD points,
     on the map lattice and along the profile lines."""
-    from verification import fe
-    from verification.cases import error_norms, get_case
+    from fdmm.verification import fe
+    from fdmm.verification.cases import error_norms, get_case
 
     case = get_case(variant.case)
     params = case.params(**variant.params)
@@ -839,9 +839,9 @@ def compute(cfg: ReportConfig, progress: Callable[[str], None] | None = None) ->
     -------
     ReportData
     """
-    import interpolators
-    from verification import fe
-    from verification.cases import get_case
+    from fdmm import interpolators
+    from fdmm.verification import fe
+    from fdmm.verification.cases import get_case
 
     rec = _Recorder(progress)
     t_start = time.perf_counter()

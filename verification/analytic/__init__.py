@@ -15,13 +15,13 @@ The material fields the finite-difference code samples live in the submodules,
 ``solcx`` is the *function* (it shadows the submodule of the same name), those
 three names are also attached to each function::
 
-    from verification.analytic import solcx
+    from fdmm.verification.analytic import solcx
     x0, x1, y0, y1 = solcx.DOMAIN
     eta = solcx.viscosity(x, y, eta_b=1e3)
     sol = solcx(x, y, eta_b=1e3)
 
 The submodules themselves remain importable with
-``importlib.import_module("verification.analytic.solcx")``; ``MODULES`` maps the
+``importlib.import_module("fdmm.verification.analytic.solcx")``; ``MODULES`` maps the
 names to them.
 """
 

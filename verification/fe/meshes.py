@@ -198,12 +198,12 @@ class FECase:
 CASES = {
     "solcx": FECase("solcx", (0.0, 1.0, 0.0, 1.0), "free_slip",
                     {"eta_a": 1.0, "eta_b": 1e6, "xc": 0.5}, "vertical",
-                    "verification.analytic.solcx"),
+                    "fdmm.verification.analytic.solcx"),
     "solkz": FECase("solkz", (0.0, 1.0, 0.0, 1.0), "free_slip",
-                    {"B": float(np.log(1e6) / 2)}, None, "verification.analytic.solkz"),
+                    {"B": float(np.log(1e6) / 2)}, None, "fdmm.verification.analytic.solkz"),
     "solvi": FECase("solvi", (-1.0, 1.0, -1.0, 1.0), "dirichlet",
                     {"radius": 0.2, "eta_matrix": 1.0, "eta_inclusion": 1e3, "strain_rate": -1.0},
-                    "circle", "verification.analytic.solvi"),
+                    "circle", "fdmm.verification.analytic.solvi"),
 }
 
 
