@@ -34,9 +34,7 @@ def first_step(model_name: str, n: int, scheme: str, per_cell: int, averaging: s
         cfg = load_model(raw)
     model = Model(cfg)
     t0 = time.perf_counter()
-    fields = model.grid_fields(model.marker_properties())
-    sol = model.stokes.solve(fields["eta_s"], fields["eta_n"], fields["rho_vx"], fields["rho_vy"],
-                             cfg.physics.gravity)
+    sol = model.snapshot().solution
     dt = model.time_step(sol, None)
     block = model.markers.fields["phase"] == cfg.material_ids["block"]
     _, v = velocity_at(model.grid, sol.vx, sol.vy, model.markers.x[block], model.markers.y[block])

@@ -47,46 +47,54 @@ def _bilinear(f, x0, y0, dx, dy, nxf, nyf, x, y):
             + (1.0 - tx) * ty * f[iy + 1, ix] + tx * ty * f[iy + 1, ix + 1])
 
 
+@nb.njit(inline="always", cache=True)
+def _velocity(vx, vy, g, x, y):
+    """``(u, v)`` at ``(x, y)``: each component bilinear from its own staggered points."""
+    x0, y0, dx, dy = g[0], g[1], g[2], g[3]
+    nyx, nxx = vx.shape
+    nyy, nxy = vy.shape
+    return (_bilinear(vx, x0, y0 + 0.5 * dy, dx, dy, nxx, nyx, x, y),
+            _bilinear(vy, x0 + 0.5 * dx, y0, dx, dy, nxy, nyy, x, y))
+
+
 @nb.njit(parallel=True, cache=True)
 def _velocity_kernel(x, y, vx, vy, g, out_u, out_v):
-    # g = (x0, y0, dx, dy) of the basic grid
-    x0, y0, dx, dy = g[0], g[1], g[2], g[3]
-    nyx, nxx = vx.shape
-    nyy, nxy = vy.shape
     for i in nb.prange(x.size):
-        out_u[i] = _bilinear(vx, x0, y0 + 0.5 * dy, dx, dy, nxx, nyx, x[i], y[i])
-        out_v[i] = _bilinear(vy, x0 + 0.5 * dx, y0, dx, dy, nxy, nyy, x[i], y[i])
+        out_u[i], out_v[i] = _velocity(vx, vy, g, x[i], y[i])
 
 
 @nb.njit(parallel=True, cache=True)
-def _advect_kernel(x, y, vx, vy, g, dt, stages):
-    x0, y0, dx, dy = g[0], g[1], g[2], g[3]
-    nyx, nxx = vx.shape
-    nyy, nxy = vy.shape
-    vx_y0, vy_x0 = y0 + 0.5 * dy, x0 + 0.5 * dx  # origins of the vx rows and the vy columns
+def _advect_euler(x, y, vx, vy, g, dt):
+    for i in nb.prange(x.size):
+        u1, v1 = _velocity(vx, vy, g, x[i], y[i])
+        x[i] += dt * u1
+        y[i] += dt * v1
+
+
+@nb.njit(parallel=True, cache=True)
+def _advect_rk2(x, y, vx, vy, g, dt):
     for i in nb.prange(x.size):
         xa, ya = x[i], y[i]
-        u1 = _bilinear(vx, x0, vx_y0, dx, dy, nxx, nyx, xa, ya)
-        v1 = _bilinear(vy, vy_x0, y0, dx, dy, nxy, nyy, xa, ya)
-        if stages == 1:
-            x[i] = xa + dt * u1
-            y[i] = ya + dt * v1
-            continue
-        xb, yb = xa + 0.5 * dt * u1, ya + 0.5 * dt * v1
-        u2 = _bilinear(vx, x0, vx_y0, dx, dy, nxx, nyx, xb, yb)
-        v2 = _bilinear(vy, vy_x0, y0, dx, dy, nxy, nyy, xb, yb)
-        if stages == 2:
-            x[i] = xa + dt * u2
-            y[i] = ya + dt * v2
-            continue
-        xc, yc = xa + 0.5 * dt * u2, ya + 0.5 * dt * v2
-        u3 = _bilinear(vx, x0, vx_y0, dx, dy, nxx, nyx, xc, yc)
-        v3 = _bilinear(vy, vy_x0, y0, dx, dy, nxy, nyy, xc, yc)
-        xd, yd = xa + dt * u3, ya + dt * v3
-        u4 = _bilinear(vx, x0, vx_y0, dx, dy, nxx, nyx, xd, yd)
-        v4 = _bilinear(vy, vy_x0, y0, dx, dy, nxy, nyy, xd, yd)
+        u1, v1 = _velocity(vx, vy, g, xa, ya)
+        u2, v2 = _velocity(vx, vy, g, xa + 0.5 * dt * u1, ya + 0.5 * dt * v1)
+        x[i] = xa + dt * u2
+        y[i] = ya + dt * v2
+
+
+@nb.njit(parallel=True, cache=True)
+def _advect_rk4(x, y, vx, vy, g, dt):
+    for i in nb.prange(x.size):
+        xa, ya = x[i], y[i]
+        u1, v1 = _velocity(vx, vy, g, xa, ya)
+        u2, v2 = _velocity(vx, vy, g, xa + 0.5 * dt * u1, ya + 0.5 * dt * v1)
+        u3, v3 = _velocity(vx, vy, g, xa + 0.5 * dt * u2, ya + 0.5 * dt * v2)
+        u4, v4 = _velocity(vx, vy, g, xa + dt * u3, ya + dt * v3)
         x[i] = xa + dt * (u1 + 2.0 * u2 + 2.0 * u3 + u4) / 6.0
         y[i] = ya + dt * (v1 + 2.0 * v2 + 2.0 * v3 + v4) / 6.0
+
+
+#: The kernel of each scheme (one specialised loop each: no branching on the scheme per marker).
+_KERNELS = {"euler": _advect_euler, "rk2": _advect_rk2, "rk4": _advect_rk4}
 
 
 def _grid_params(grid: Grid) -> np.ndarray:
@@ -126,9 +134,47 @@ def velocity_at(grid: Grid, vx: np.ndarray, vy: np.ndarray, x: np.ndarray, y: np
     return u, v
 
 
+class MarkerAdvector:
+    """Moves markers through a frozen staggered velocity field; the scheme is fixed at construction.
+
+    Parameters
+    ----------
+    grid : Grid
+    scheme : {"rk4", "rk2", "euler"}
+        Time integration (see the module docstring); each has its own compiled loop.
+    """
+
+    def __init__(self, grid: Grid, scheme: str = "rk4") -> None:
+        if scheme not in SCHEMES:
+            raise ValueError(f"unknown advection scheme {scheme!r}; allowed: {', '.join(SCHEMES)}")
+        self.grid = grid
+        self.scheme = scheme
+        self._kernel = _KERNELS[scheme]
+        self._g = _grid_params(grid)
+
+    def advect(self, vx: np.ndarray, vy: np.ndarray, x: np.ndarray, y: np.ndarray, dt: float) -> None:
+        """Move points ``(x, y)`` in place for one step ``dt``.
+
+        Parameters
+        ----------
+        vx, vy : ndarray
+            Velocity at the vx and vy points.
+        x, y : ndarray
+            Marker coordinates (contiguous float64, updated in place).
+        dt : float
+            Time step (finite, >= 0).
+        """
+        if not (np.isfinite(dt) and dt >= 0):
+            raise ValueError(f"time step must be finite and >= 0, got {dt!r}")
+        if x.dtype != np.float64 or y.dtype != np.float64 or not (x.flags.c_contiguous and y.flags.c_contiguous):
+            raise ValueError("marker coordinates must be contiguous float64 arrays (they are updated in place)")
+        vx, vy = _check_velocity(self.grid, vx, vy)
+        self._kernel(x, y, vx, vy, self._g, float(dt))
+
+
 def advect(grid: Grid, vx: np.ndarray, vy: np.ndarray, x: np.ndarray, y: np.ndarray, dt: float,
            scheme: str = "rk4") -> None:
-    """Move points ``(x, y)`` in place through the frozen velocity field for one step ``dt``.
+    """Move points ``(x, y)`` in place for one step ``dt``: ``MarkerAdvector(grid, scheme).advect(...)``.
 
     Parameters
     ----------
@@ -141,15 +187,7 @@ def advect(grid: Grid, vx: np.ndarray, vy: np.ndarray, x: np.ndarray, y: np.ndar
         Time step.
     scheme : {"rk4", "rk2", "euler"}
     """
-    if scheme not in SCHEMES:
-        raise ValueError(f"unknown advection scheme {scheme!r}; allowed: {', '.join(SCHEMES)}")
-    if not (np.isfinite(dt) and dt >= 0):
-        raise ValueError(f"time step must be finite and >= 0, got {dt!r}")
-    if x.dtype != np.float64 or y.dtype != np.float64 or not (x.flags.c_contiguous and y.flags.c_contiguous):
-        raise ValueError("marker coordinates must be contiguous float64 arrays (they are updated in place)")
-    vx, vy = _check_velocity(grid, vx, vy)
-    stages = {"euler": 1, "rk2": 2, "rk4": 4}[scheme]
-    _advect_kernel(x, y, vx, vy, _grid_params(grid), float(dt), stages)
+    MarkerAdvector(grid, scheme).advect(vx, vy, x, y, dt)
 
 
 def courant_dt(grid: Grid, vx: np.ndarray, vy: np.ndarray, courant: float) -> float:

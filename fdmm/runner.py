@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from fdmm.checkpoint import checkpoint_name, load_checkpoint, save_checkpoint
-from fdmm.config import ModelConfig, load_model
+from fdmm.config import load_model
 from fdmm.io import write_text
 from fdmm.output import PVDCollection, append_csv_row, write_csv, write_grid_vti, write_markers_vtp
 from fdmm.steady import SteadyStateDetector
@@ -78,20 +78,20 @@ def output_fields(model: Model, result: StepResult) -> tuple[dict, dict]:
     """Node and centre fields written to ParaView and the snapshots."""
     g, m, it = model.grid, model.markers, model.interpolator
     props = model.marker_properties()
-    f = result.grid_fields
+    f = result.fields
     sol = result.solution
     vxn, vyn = sol.velocity_at_nodes()
     nodes = {
         "phase": it.to_grid(m, m.fields["phase"].astype(float), g, "nodes"),
         "rho": it.to_grid(m, props["density"], g, "nodes"),
-        "eta_s": f["eta_s"],
-        "log10_eta_s": np.log10(f["eta_s"]),
+        "eta_s": f.eta_s,
+        "log10_eta_s": np.log10(f.eta_s),
         "velocity": np.stack([vxn, vyn], axis=-1),
     }
-    centres = {"eta_n": f["eta_n"], "p": sol.p}
+    centres = {"eta_n": f.eta_n, "p": sol.p}
     if model.thermal:
-        centres["T"] = f["T_new"]
-        centres["k"] = f["k"]
+        centres["T"] = f.T_new
+        centres["k"] = f.k
     return nodes, centres
 
 
@@ -272,13 +272,3 @@ class Runner:
             bar.close()
         return RunSummary(self.out, m.step, m.time, interrupted, self.rows, last_ck, steady)
 
-
-def run_model(model: str | ModelConfig, out, steps: int | None = None, end_time: float | None = None,
-              overrides=None, restart=None, quiet: bool = True) -> RunSummary:
-    """Load (or take) a model and run it; ``restart`` continues from a checkpoint file."""
-    if restart is not None:
-        runner = Runner.from_checkpoint(restart, out, overrides)
-    else:
-        cfg = model if isinstance(model, ModelConfig) else load_model(model, overrides=overrides or None)
-        runner = Runner(Model(cfg), out)
-    return runner.run(steps=steps, end_time=end_time, quiet=quiet)

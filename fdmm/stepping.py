@@ -26,15 +26,16 @@ Nothing here prints, plots or writes files: the runner (:mod:`fdmm.runner`) does
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from fdmm import interpolators
 from fdmm import subgrid
-from fdmm.advection import advect, courant_dt
+from fdmm.advection import MarkerAdvector, courant_dt
 from fdmm.config import ModelConfig, initial_temperature, layout_phase
+from fdmm.fields import OPTIONAL_SOURCES, GridFields, interpolated_fields
 from fdmm.markers import Markers
 from fdmm.materials import MaterialTable
 from fdmm.population import control_population
@@ -75,11 +76,11 @@ class EnergyStep:
 
 @dataclass
 class StepResult:
-    """Diagnostics of one step (one row of ``diagnostics.csv``) and the fields it computed."""
+    """Diagnostics of one step (one row of ``diagnostics.csv``), its Stokes solution and grid fields."""
 
     row: dict
     solution: StokesSolution
-    grid_fields: dict = field(default_factory=dict)
+    fields: GridFields
 
 
 class Model:
@@ -118,13 +119,17 @@ class Model:
         self.markers = markers
         self.markers.sort(self.grid)
         self.stokes = StokesSolver(self.grid, config.velocity_bcs(0.0), backend=config.solver.backend)
+        self.advector = MarkerAdvector(self.grid, "rk4")
         self.energy = None
+        self.heating_terms: list = []
         if self.thermal:
             from fdmm.energy import EnergySolver
 
             self.energy = EnergySolver(self.grid, config.temperature_bcs(0.0), backend=config.solver.backend)
             self.heating_terms = self._heating_terms()
             self.nusselt_k_ref = self._nusselt_k_ref()
+        #: Optional centre fields the heating terms need (:func:`fdmm.fields.interpolated_fields`).
+        self.heating_fields = interpolated_fields(r for t in self.heating_terms for r in t.requires)
 
     def refill_markers(self, min_per_cell: int | None = None):
         """Apply population control once, outside a step (a restart on another grid).
@@ -204,27 +209,32 @@ class Model:
         T = self.markers.fields.get("T")
         return self.materials.evaluate(self.markers.fields["phase"], T, None, properties=props)
 
-    def grid_fields(self, props: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """Interpolate marker properties to the grid points that need them."""
+    def grid_fields(self, props: dict[str, np.ndarray]) -> GridFields:
+        """Interpolate marker properties to the grid points that need them (the marker -> grid stage).
+
+        The Stokes inputs always; for thermal models the temperature, ``rho Cp`` and ``k``, and
+        the centre fields the heating terms declare they need (:attr:`heating_fields`): each
+        interpolation is a pass over every marker.
+        """
         g, m, it = self.grid, self.markers, self.interpolator
-        out = {
-            "eta_s": it.to_grid(m, props["viscosity"], g, "nodes", self.averaging),
-            "eta_n": it.to_grid(m, props["viscosity"], g, "centres", self.averaging),
-            "rho_vx": it.to_grid(m, props["density"], g, "vx"),
-            "rho_vy": it.to_grid(m, props["density"], g, "vy"),
-        }
+        out = GridFields(
+            eta_s=it.to_grid(m, props["viscosity"], g, "nodes", self.averaging),
+            eta_n=it.to_grid(m, props["viscosity"], g, "centres", self.averaging),
+            rho_vx=it.to_grid(m, props["density"], g, "vx"),
+            rho_vy=it.to_grid(m, props["density"], g, "vy"),
+        )
         if self.thermal:
-            ph = self.config.physics
-            out["T"] = it.to_grid(m, "T", g, "centres")
-            out["rhocp"] = it.to_grid(m, props["density"] * props["heat_capacity"], g, "centres")
-            out["k"] = it.to_grid(m, props["conductivity"], g, "centres")
-            # Only what the heating terms switched on need (each to_grid is a pass over the markers).
-            if ph.radiogenic_heating:
-                out["Hr"] = it.to_grid(m, props["radiogenic_heat"], g, "centres")
-            if ph.adiabatic_heating:
-                out["rho"] = it.to_grid(m, props["density"], g, "centres")
-                out["alpha"] = it.to_grid(m, props["expansivity"], g, "centres")
+            out.T = it.to_grid(m, "T", g, "centres")
+            out.rhocp = it.to_grid(m, props["density"] * props["heat_capacity"], g, "centres")
+            out.k = it.to_grid(m, props["conductivity"], g, "centres")
+            for name in self.heating_fields:
+                setattr(out, name, it.to_grid(m, props[OPTIONAL_SOURCES[name]], g, "centres"))
         return out
+
+    def solve_stokes(self, fields: GridFields) -> StokesSolution:
+        """The Stokes solution for the grid fields ``fields`` (with the model's gravity)."""
+        return self.stokes.solve(fields.eta_s, fields.eta_n, fields.rho_vx, fields.rho_vy,
+                                 self.config.physics.gravity)
 
     def time_step(self, sol: StokesSolution, end_time: float | None) -> float:
         """The step: the Courant limit, capped by ``max_dt`` and by the time left."""
@@ -239,7 +249,7 @@ class Model:
                                "(set time.max_dt)")
         return float(dt)
 
-    def _energy(self, fields: dict, sol: StokesSolution, dt: float) -> EnergyStep:
+    def _energy(self, fields: GridFields, sol: StokesSolution, dt: float) -> EnergyStep:
         """Energy step with the temperature-change limit.
 
         The heating terms are evaluated once, with the fields of the start of the
@@ -251,27 +261,27 @@ class Model:
         """
         from fdmm.heating import total_heating
 
-        inputs = {"stokes": sol, "eta_s": fields["eta_s"], "eta_n": fields["eta_n"], "Hr": fields.get("Hr"),
-                  "alpha": fields.get("alpha"), "rho": fields.get("rho"), "T": fields["T"]}
-        if any(getattr(t, "form", None) == "pressure" for t in self.heating_terms):
+        requires = {r for t in self.heating_terms for r in t.requires}
+        inputs = {"stokes": sol, **fields.heating_inputs(requires)}
+        if "P" in requires:
             inputs["P"] = self._total_pressure(fields, sol)
         H = total_heating(self.heating_terms, inputs, self.grid) if self.heating_terms else 0.0
         heating = float(np.sum(np.broadcast_to(H, self.grid.shape("centres"))) * self.grid.dx * self.grid.dy)
         limit = self.config.time.max_temperature_change
         repeats = 0
         while True:
-            res = self.energy.step(fields["T"], dt, fields["rhocp"], fields["k"], H)
+            res = self.energy.step(fields.T, dt, fields.rhocp, fields.k, H)
             change = float(np.abs(res.dT).max())
             if limit is None or change <= limit * (1 + 1e-12) or repeats >= MAX_REPEATS:
                 return EnergyStep(res, dt, repeats, heating)
             dt *= 0.95 * limit / change  # proportional cut, with a small margin
             repeats += 1
 
-    def _total_pressure(self, fields: dict, sol: StokesSolution) -> np.ndarray:
+    def _total_pressure(self, fields: GridFields, sol: StokesSolution) -> np.ndarray:
         """Dynamic pressure plus the lithostatic pressure from the top (for the adiabatic term)."""
         g = self.grid
         gy = self.config.physics.gravity[1]
-        rho = fields["rho"]
+        rho = fields.rho
         # Integrate rho |g| dy downward from the top, at the cell centres.
         lith = np.cumsum((rho * abs(gy) * g.dy)[::-1, :], axis=0)[::-1, :] - 0.5 * rho * abs(gy) * g.dy
         return sol.p + lith
@@ -279,31 +289,31 @@ class Model:
     def snapshot(self) -> StepResult:
         """The grid fields and Stokes solution of the current state, without advancing.
 
-        Used for the output of the final state of a run.
+        The one way to look at a model's state on the grid: the runner's output of a run's
+        final state, the report and the benchmarks use it. ``fields.T_new`` is the current
+        temperature (no energy step is taken).
         """
-        props = self.marker_properties()
-        fields = self.grid_fields(props)
-        sol = self.stokes.solve(fields["eta_s"], fields["eta_n"], fields["rho_vx"], fields["rho_vy"],
-                                self.config.physics.gravity)
+        fields = self.grid_fields(self.marker_properties())
+        sol = self.solve_stokes(fields)
         if self.thermal:
-            fields["T_new"] = fields["T"]
+            fields.T_new = fields.T
         return StepResult({"step": self.step, "time": self.time}, sol, fields)
 
-    def _thermal_diagnostics(self, fields: dict, estep: EnergyStep) -> dict[str, float]:
+    def _thermal_diagnostics(self, fields: GridFields, estep: EnergyStep) -> dict[str, float]:
         """Temperature, heat and Nusselt-number columns of a step's diagnostics row."""
         from fdmm.energy import heat_content, nusselt
 
         res, g = estep.result, self.grid
         row = {"repeats": estep.repeats, "T_mean": float(res.T.mean()),
                "T_max_change": float(np.abs(res.dT).max()),
-               "heat_content": heat_content(res.T, fields["rhocp"], g),
-               "heat_content_start": heat_content(fields["T"], fields["rhocp"], g),
+               "heat_content": heat_content(res.T, fields.rhocp, g),
+               "heat_content_start": heat_content(fields.T, fields.rhocp, g),
                "heating": estep.heating}
         for side, q in res.heat_flow.items():
             row[f"heat_flow_{side}"] = q
         if self.nusselt_k_ref is not None:
             for side in ("top", "bottom"):
-                row[f"nu_{side}"] = nusselt(res.T, fields["k"], self.energy.bcs, g, side=side,
+                row[f"nu_{side}"] = nusselt(res.T, fields.k, self.energy.bcs, g, side=side,
                                             k_ref=self.nusselt_k_ref)
         return row
 
@@ -328,8 +338,7 @@ class Model:
         c2 = time.perf_counter()
         if self.config.boundary.velocity_time_dependent:
             self.stokes.set_bcs(self.config.velocity_bcs(self.time))
-        sol = self.stokes.solve(fields["eta_s"], fields["eta_n"], fields["rho_vx"], fields["rho_vy"],
-                                self.config.physics.gravity)
+        sol = self.solve_stokes(fields)
         c3 = time.perf_counter()
         dt = self.time_step(sol, end_time)
         row: dict[str, Any] = {"repeats": 0, "dt_courant": dt}
@@ -343,19 +352,19 @@ class Model:
             m = self.markers
             d = self.config.markers.subgrid_diffusion
             if d > 0:
-                sub = subgrid.subgrid_update(m, m.fields["T"], fields["T"], res.dT, dt,
+                sub = subgrid.subgrid_update(m, m.fields["T"], fields.T, res.dT, dt,
                                              props["density"] * props["heat_capacity"], props["conductivity"],
-                                             self.grid, self.interpolator, d, rhocp_grid=fields["rhocp"],
+                                             self.grid, self.interpolator, d, rhocp_grid=fields.rhocp,
                                              walls=subgrid.wall_temperatures(self.energy.bcs, self.grid))
                 dT_markers = sub.dT_markers
                 row["subgrid_max_change"] = float(np.abs(sub.dT_subgrid_markers).max())
             else:
                 dT_markers = self.interpolator.to_markers(res.dT, self.grid, subgrid.LOCATION, m)
             m.fields["T"][:] += dT_markers
-            fields["T_new"] = res.T
+            fields.T_new = res.T
             row.update(self._thermal_diagnostics(fields, estep))
         c5 = time.perf_counter()
-        advect(self.grid, sol.vx, sol.vy, self.markers.x, self.markers.y, dt, "rk4")
+        self.advector.advect(sol.vx, sol.vy, self.markers.x, self.markers.y, dt)
         self.markers.moved()
         c6 = time.perf_counter()
         pop = control_population(self.markers, self.grid, self.min_per_cell, self.max_per_cell, self.rng,

@@ -1,0 +1,55 @@
+"""Checkpoints written before the re-layout still load and continue bit for bit.
+
+The data (``tests/data/checkpoint_v1/``, see its README) were written by the code of
+commit 986dc04 with SuperLU, whose solves repeat bit for bit; continuing them must give
+the very rows the uninterrupted old run wrote. A checkpoint of another format version
+is refused with a message naming both versions.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fdmm.checkpoint import VERSION, CheckpointError, load_checkpoint
+from fdmm.runner import Runner
+
+DATA = Path(__file__).parent / "data" / "checkpoint_v1"
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.mark.parametrize("model", ["falling-block-1e27", "falling-block-thermal"])
+def test_old_checkpoint_continues_bit_for_bit(model, tmp_path):
+    shutil.copy(DATA / model / "checkpoint_000003.npz", tmp_path)
+    runner = Runner.from_checkpoint(tmp_path / "checkpoint_000003.npz")
+    assert runner.model.config.solver.backend == "superlu"
+    runner.run(steps=3, quiet=True)
+    old = _rows(DATA / model / "diagnostics.csv")
+    new = _rows(tmp_path / "diagnostics.csv")
+    assert [r["step"] for r in new] == [r["step"] for r in old] == [str(i) for i in range(1, 7)]
+    for a, b in zip(old, new):
+        for key, value in a.items():
+            if key.startswith("t_"):  # timings
+                continue
+            assert b[key] == value, f"{model} step {a['step']} column {key}: {b[key]} != {value} (old run)"
+
+
+def test_checkpoint_of_another_version_is_refused(tmp_path):
+    src = DATA / "falling-block-1e27" / "checkpoint_000003.npz"
+    with np.load(src, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    meta = json.loads(str(arrays["meta"]))
+    meta["version"] = VERSION + 1
+    arrays["meta"] = np.array(json.dumps(meta))
+    np.savez(tmp_path / "future.npz", **arrays)
+    with pytest.raises(CheckpointError, match=rf"format version {VERSION + 1}.*reads version {VERSION}"):
+        load_checkpoint(tmp_path / "future.npz")
