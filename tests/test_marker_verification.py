@@ -82,13 +82,21 @@ def test_best_scheme_within_factor_3_of_grid_defined(case_key):
             f"{ref:.3e}; all: " + ", ".join(f"{s} {e[field]['L1']:.2e}" for s, e in data["markers"].items()))
 
 
-@pytest.mark.xfail(reason="SolCx pressure: markers put the grid-aligned step on the grid at first order; "
-                          "the best scheme (mic 1-cell) is 13-16x the harmonic grid-defined error at 101 nodes "
-                          "(docs/marker-verification.md)", strict=False)
+#: SolCx pressure with markers against the harmonic grid-defined error, 101 nodes: the best scheme
+#: (mic 1-cell) measured 13-16x (seeds 0-4; docs/marker-verification.md). Markers put the grid-aligned
+#: 1e6 viscosity step on the grid at first order, so the factor-3 criterion is not met here: this
+#: bound guards the measured state against regressions until the marker layer improves.
+SOLCX_PRESSURE_RATIO_MEASURED = 20.0
+
+
 def test_solcx_pressure_against_harmonic_grid_definition():
     data = _acceptance("solcx")
-    _, best = _best(data, "p")
-    assert best <= FACTOR * data["grid"]["harmonic"]["p"]["L1"]
+    sid, best = _best(data, "p")
+    ratio = best / data["grid"]["harmonic"]["p"]["L1"]
+    assert ratio > FACTOR, f"SolCx pressure with markers now within {FACTOR}x the harmonic grid error ({sid})"
+    assert ratio <= SOLCX_PRESSURE_RATIO_MEASURED, (
+        f"SolCx pressure: best scheme {sid} is {ratio:.1f}x the harmonic grid-defined error "
+        f"(measured 13-16x; bound {SOLCX_PRESSURE_RATIO_MEASURED})")
 
 
 SIZES_ORDER = (21, 41, 81)
