@@ -6,12 +6,9 @@ import numpy as np
 import pytest
 
 from fdmm.advection import MarkerAdvector, velocity_at
-from fdmm.config import load_model
 from fdmm.fields import GridFields, interpolated_fields
 from fdmm.grid import Grid
 from fdmm.stepping import Model
-
-SMALL = ["domain.nx=11", "domain.ny=11", "markers.per_cell=4"]
 
 
 def test_interpolated_fields_follow_requirements():
@@ -29,9 +26,9 @@ def test_interpolated_fields_follow_requirements():
     (["physics.adiabatic_heating=true", "physics.adiabatic_form='hydrostatic'"], ("rho", "alpha")),
     (["physics.adiabatic_heating=true", "physics.adiabatic_form='pressure'"], ("rho", "alpha")),
 ])
-def test_model_interpolates_only_what_its_heating_terms_need(switches, expected):
+def test_model_interpolates_only_what_its_heating_terms_need(small_config, switches, expected):
     off = ["physics.radiogenic_heating=false", "physics.shear_heating=false", "physics.adiabatic_heating=false"]
-    model = Model(load_model("falling-block-thermal", overrides=SMALL + off + switches))
+    model = Model(small_config("falling-block-thermal", off + switches))
     assert model.heating_fields == expected
     fields = model.grid_fields(model.marker_properties())
     assert isinstance(fields, GridFields)
@@ -40,14 +37,14 @@ def test_model_interpolates_only_what_its_heating_terms_need(switches, expected)
     assert {"eta_s", "eta_n", "rho_vx", "rho_vy", "T", "rhocp", "k"} <= set(fields.present())
 
 
-def test_snapshot_is_the_state_on_the_grid():
-    model = Model(load_model("falling-block-thermal", overrides=SMALL))
+def test_snapshot_is_the_state_on_the_grid(small_config):
+    model = Model(small_config("falling-block-thermal"))
     snap = model.snapshot()
     assert snap.row == {"step": 0, "time": 0.0}
     np.testing.assert_array_equal(snap.fields.T_new, snap.fields.T)
     again = model.solve_stokes(snap.fields)
     np.testing.assert_array_equal(again.vx, snap.solution.vx)
-    isothermal = Model(load_model("falling-block", overrides=SMALL)).snapshot()
+    isothermal = Model(small_config("falling-block")).snapshot()
     assert isothermal.fields.T is None and isothermal.fields.T_new is None
 
 

@@ -16,25 +16,22 @@ from fdmm.steady import SteadyStateDetector, window_change
 from fdmm.stepping import Model
 from fdmm.subgrid import SubgridError, diffusion_time, subgrid_update, temperature_at_markers, wall_temperatures
 
-COARSE = ["domain.nx=13", "domain.ny=13", "markers.per_cell=9", "markers.layout=regular"]
 THERMAL_MODELS = ["falling-block-thermal", "convection-fk", "convection-fk-1e4", "blankenbach-1a", "blankenbach-2a"]
 SIDES = ("left", "right", "bottom", "top")
 
 
-def _model(name, extra=()):
-    return Model(load_model(name, overrides=COARSE + list(extra)))
 
 
 # ------------------------------------------------------------------ dT limit and repeats
-def test_temperature_limit_cuts_and_repeats_the_step(monkeypatch):
+def test_temperature_limit_cuts_and_repeats_the_step(small_config, monkeypatch):
     # Without a limit the first (Courant) step changes T by ~20 K at the block's edges on this grid.
-    free = _model("falling-block-thermal", ["time.max_temperature_change=1e9"])
+    free = Model(small_config("falling-block-thermal", ["time.max_temperature_change=1e9"]))
     r_free = free.advance().row
     assert r_free["repeats"] == 0 and r_free["dt"] == r_free["dt_courant"]
     assert r_free["T_max_change"] > 15.0
 
     limit = 5.0
-    model = _model("falling-block-thermal", [f"time.max_temperature_change={limit}"])
+    model = Model(small_config("falling-block-thermal", [f"time.max_temperature_change={limit}"]))
     calls = []
     original = model.energy.step
     monkeypatch.setattr(model.energy, "step", lambda *a, **k: calls.append(a[1]) or original(*a, **k))
@@ -49,9 +46,9 @@ def test_temperature_limit_cuts_and_repeats_the_step(monkeypatch):
     assert model.time == row["dt"]
 
 
-def test_repeats_are_written_to_diagnostics(tmp_path):
-    cfg = load_model("falling-block-thermal", overrides=COARSE + ["time.max_temperature_change=5",
-                                                                  "output.png=false", "output.paraview=false"])
+def test_repeats_are_written_to_diagnostics(small_config, tmp_path):
+    cfg = small_config("falling-block-thermal", ["time.max_temperature_change=5", "output.png=false",
+                                                 "output.paraview=false"])
     Runner(Model(cfg), tmp_path).run(steps=2, quiet=True)
     rows = read_csv(tmp_path / "diagnostics.csv")
     assert int(rows[0]["repeats"]) >= 1
@@ -181,10 +178,10 @@ def test_subgrid_rejects_bad_input(setting):
         subgrid_update(m, m.fields["T"], T_grid[:-1], dT, 1.0, rhocp, k, grid, it, 1.0)
 
 
-def test_subgrid_in_the_time_step():
+def test_subgrid_in_the_time_step(small_config):
     # d = 0 reproduces the plain update; d = 1 changes the markers but not the grid solve of that step.
-    off = _model("falling-block-thermal", ["markers.subgrid_diffusion=0"])
-    on = _model("falling-block-thermal", ["markers.subgrid_diffusion=1"])
+    off = Model(small_config("falling-block-thermal", ["markers.subgrid_diffusion=0"]))
+    on = Model(small_config("falling-block-thermal", ["markers.subgrid_diffusion=1"]))
     r_off, r_on = off.advance().row, on.advance().row
     assert "subgrid_max_change" not in r_off and r_on["subgrid_max_change"] > 0
     assert r_on["heat_content"] == r_off["heat_content"] and r_on["dt"] == r_off["dt"]
@@ -304,11 +301,11 @@ def test_blankenbach_2a_model_is_case_2a():
     assert b.boundary == a.boundary and b.domain == a.domain
 
 
-def test_rayleigh_scales_the_flow():
+def test_rayleigh_scales_the_flow(small_config):
     # Same temperature field, twice the Rayleigh number: the Stokes velocities double.
     v = []
     for ra in (1e4, 2e4):
-        model = _model("blankenbach-1a", [f"physics.rayleigh={ra}"])
+        model = Model(small_config("blankenbach-1a", [f"physics.rayleigh={ra}"]))
         v.append(model.advance().row["vrms"])
     assert v[1] / v[0] == pytest.approx(2.0, rel=1e-9)
 
@@ -353,8 +350,8 @@ def test_new_keys_round_trip():
 
 
 # ------------------------------------------------------------------ heat and Nusselt numbers
-def test_heat_content_bookkeeping_insulated():
-    model = _model("falling-block-thermal", ["domain.nx=21", "domain.ny=21"])
+def test_heat_content_bookkeeping_insulated(small_config):
+    model = Model(small_config("falling-block-thermal", ["domain.nx=21", "domain.ny=21"]))
     prev = None
     for _ in range(3):
         r = model.advance().row
@@ -371,19 +368,19 @@ def test_heat_content_bookkeeping_insulated():
         prev = r["heat_content"]
 
 
-def test_nusselt_reference_conductivity():
-    model = _model("convection-fk")
+def test_nusselt_reference_conductivity(small_config):
+    model = Model(small_config("convection-fk"))
     a, b, c, t0, t1 = 0.73, 1293.0, 77.0, 273.0, 2773.0
     k_mean = a + b * math.log((t1 + c) / (t0 + c)) / (t1 - t0)  # (1/dT) int k(T) dT, Hofmeister
     assert model.nusselt_k_ref == pytest.approx(k_mean, rel=1e-10)
     row = model.advance().row
     assert 0.5 < row["nu_top"] < 3 and 0.5 < row["nu_bottom"] < 3
-    assert _model("falling-block-thermal").nusselt_k_ref is None  # insulating top and bottom
+    assert Model(small_config("falling-block-thermal")).nusselt_k_ref is None  # insulating top and bottom
 
 
-def test_conductive_state_has_nusselt_one():
+def test_conductive_state_has_nusselt_one(small_config):
     # Ra below critical (657.5) and a conductive start: no flow grows, Nu stays at 1.
-    model = _model("blankenbach-1a", ["physics.rayleigh=10", "initial_temperature.expression=1 - y"])
+    model = Model(small_config("blankenbach-1a", ["physics.rayleigh=10", "initial_temperature.expression=1 - y"]))
     for _ in range(3):
         row = model.advance().row
     assert row["nu_top"] == pytest.approx(1.0, abs=1e-4) and row["nu_bottom"] == pytest.approx(1.0, abs=1e-4)
@@ -391,8 +388,8 @@ def test_conductive_state_has_nusselt_one():
 
 # ------------------------------------------------------------------------ built-in models
 @pytest.mark.parametrize("name", THERMAL_MODELS)
-def test_builtin_thermal_models_run(name):
-    model = _model(name)
+def test_builtin_thermal_models_run(small_config, name):
+    model = Model(small_config(name))
     assert model.thermal
     for _ in range(2):
         row = model.advance().row

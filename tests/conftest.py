@@ -1,0 +1,22 @@
+"""Shared fixtures: small versions of the built-in models for quick tests."""
+
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+import pytest
+
+from fdmm.config import ModelConfig, load_model
+
+
+def _small(name: str, extra: Sequence[str] = (), *, nodes: int = 13, per_cell: int = 9,
+           layout: str = "regular") -> ModelConfig:
+    base = [f"domain.nx={nodes}", f"domain.ny={nodes}", f"markers.per_cell={per_cell}", f"markers.layout={layout}"]
+    return load_model(name, overrides=base + list(extra))
+
+
+@pytest.fixture
+def small_config() -> Callable[..., ModelConfig]:
+    """``small_config(name, extra=(), *, nodes=13, per_cell=9, layout="regular")``: a built-in model on a
+    coarse grid with few markers, ``extra`` ``--set`` overrides applied after those."""
+    return _small
