@@ -38,7 +38,7 @@ off-diagonals: ``K`` and the system matrix ``V rhoCp / dt + theta K`` are
 apply. ``theta = 1`` is backward Euler (default, as in Gerya 2010, ch. 10),
 ``theta = 1/2`` Crank-Nicolson.
 
-Boundary conditions (per side, :class:`TemperatureBC`)
+Boundary conditions (per side, :class:`fdmm.boundary.TemperatureBC`)
 ------------------------------------------------------
 ``fixed``
     temperature ``T_b`` on the side, half a cell from the nearest centre; the
@@ -55,41 +55,25 @@ Values are constants or functions ``f(x, y)`` of position along the side,
 evaluated at the boundary face midpoints (``(x0, yc)`` on the left, ``(xc, y1)``
 on the top, ...).
 
-Diagnostics
------------
-:func:`heat_flow` and :func:`boundary_flux` return the boundary fluxes exactly as
-the discrete equations see them (outward positive), so that for every step
-``heat_content(T) - heat_content(T_old) = dt * (sum(V H) - sum(heat_flow))`` to
-solver tolerance. :func:`nusselt` is the convective Nusselt number, the mean
-surface heat flux over the conductive flux ``k_ref dT / Ly`` of the box.
+Boundary conditions are :class:`fdmm.boundary.TemperatureBCs`; the heat-flow
+diagnostics (boundary fluxes, Nusselt number, heat content) are in :mod:`fdmm.heat_flow`.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Union
+from typing import Any, Callable, Mapping
 
 import numpy as np
 import scipy.sparse as sp
 
 from fdmm import linalg
+from fdmm.boundary import SIDES, BoundaryConditionError, TemperatureBC, TemperatureBCs
 from fdmm.grid import Grid, as_field
 
-#: The sides of the box, in a fixed order (same as :data:`fdmm.boundary.SIDES`).
-SIDES: tuple[str, ...] = ("left", "right", "bottom", "top")
-#: Allowed temperature boundary-condition kinds.
-KINDS: tuple[str, ...] = ("fixed", "insulating", "flux")
 #: Allowed means for conductivities on faces, from values at centres.
 FACE_MEANS: tuple[str, ...] = ("harmonic", "arithmetic")
-
-_ALIASES = {
-    "dirichlet": "fixed", "temperature": "fixed", "fixed_temperature": "fixed",
-    "insulated": "insulating", "zero_flux": "insulating", "no_flux": "insulating",
-    "neumann": "flux", "heat_flux": "flux", "prescribed_flux": "flux",
-}
-
-Value = Union[float, Callable[[np.ndarray, np.ndarray], np.ndarray]]
 
 
 class EnergyInputError(ValueError):
@@ -102,157 +86,6 @@ class EnergySolveError(RuntimeError):
 
 class EnergyConvergenceError(EnergySolveError):
     """A nonlinear (Picard) iteration did not converge within ``maxiter`` iterations."""
-
-
-# ----------------------------------------------------------------- boundary conditions
-def _normalise_kind(kind: Any, where: str) -> str:
-    if not isinstance(kind, str):
-        raise EnergyInputError(f"{where}: temperature boundary condition must be a kind name, got {kind!r}; "
-                               f"allowed: {', '.join(KINDS)}")
-    k = kind.strip().lower().replace("-", "_").replace(" ", "_")
-    k = _ALIASES.get(k, k)
-    if k not in KINDS:
-        raise EnergyInputError(f"{where}: unknown temperature boundary condition {kind!r}; "
-                               f"allowed: {', '.join(KINDS)}")
-    return k
-
-
-@dataclass(frozen=True)
-class TemperatureBC:
-    """The thermal condition on one side of the box.
-
-    Parameters
-    ----------
-    kind : {"fixed", "insulating", "flux"}
-        ``fixed``: prescribed temperature; ``insulating``: zero flux; ``flux``:
-        prescribed heat flux, positive **out of** the domain. Aliases:
-        ``dirichlet``, ``insulated``/``zero_flux``, ``neumann``/``heat_flux``.
-    value : float or callable
-        Temperature (``fixed``) or outward heat flux (``flux``): a constant or a
-        function ``f(x, y)`` of the boundary point coordinates (arrays in, an
-        array of the same shape or a scalar out). Must be 0 for ``insulating``.
-    """
-
-    kind: str = "insulating"
-    value: Value = 0.0
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "kind", _normalise_kind(self.kind, "temperature boundary condition"))
-        if callable(self.value):
-            if self.kind == "insulating":
-                raise EnergyInputError("an insulating side takes no value (its flux is zero); "
-                                       "use kind='flux' for a prescribed non-zero flux")
-            return
-        try:
-            v = float(self.value)
-        except (TypeError, ValueError):
-            raise EnergyInputError(f"temperature boundary value ({self.kind}) must be a number or a function "
-                                   f"f(x, y), got {self.value!r}") from None
-        if not np.isfinite(v):
-            raise EnergyInputError(f"temperature boundary value ({self.kind}) must be finite, got {self.value!r}")
-        if self.kind == "insulating" and v != 0.0:
-            raise EnergyInputError(f"an insulating side takes no value (its flux is zero), got {v!r}; "
-                                   "use kind='flux' for a prescribed non-zero flux")
-        object.__setattr__(self, "value", v)
-
-    def evaluate(self, x: np.ndarray, y: np.ndarray, where: str = "side") -> np.ndarray:
-        """The prescribed value at the points ``(x, y)`` (zeros for ``insulating``).
-
-        Parameters
-        ----------
-        x, y : ndarray
-            Coordinates of the boundary face midpoints (same shape).
-        where : str
-            Side name, for error messages.
-
-        Returns
-        -------
-        ndarray, shape of ``x``
-        """
-        x = np.asarray(x, dtype=float)
-        y = np.asarray(y, dtype=float)
-        if self.kind == "insulating":
-            return np.zeros_like(x)
-        v = self.value(x, y) if callable(self.value) else self.value
-        try:
-            out = np.broadcast_to(np.asarray(v, dtype=float), x.shape).copy()
-        except ValueError:
-            raise EnergyInputError(f"temperature boundary {where} ({self.kind}): the value function returned "
-                                   f"shape {np.shape(v)}, expected a scalar or shape {x.shape}") from None
-        if not np.all(np.isfinite(out)):
-            i = int(np.flatnonzero(~np.isfinite(out))[0])
-            raise EnergyInputError(f"temperature boundary {where} ({self.kind}) value is not finite at "
-                                   f"(x={x.flat[i]!r}, y={y.flat[i]!r}): {out.flat[i]!r}")
-        return out
-
-
-def _as_bc(value: Any, side: str) -> TemperatureBC:
-    if isinstance(value, TemperatureBC):
-        return value
-    try:
-        if isinstance(value, str):
-            return TemperatureBC(_normalise_kind(value, f"temperature boundary {side}"))
-        if isinstance(value, Mapping):
-            extra = set(value) - {"kind", "value"}
-            if extra:
-                raise EnergyInputError(f"temperature boundary {side}: unknown keys {sorted(extra)}; "
-                                       "allowed: kind, value")
-            return TemperatureBC(_normalise_kind(value.get("kind", "insulating"), f"temperature boundary {side}"),
-                                 value.get("value", 0.0))
-        if isinstance(value, (tuple, list)) and len(value) == 2:
-            return TemperatureBC(_normalise_kind(value[0], f"temperature boundary {side}"), value[1])
-    except EnergyInputError as exc:
-        msg = str(exc)
-        if not msg.startswith("temperature boundary " + side):
-            msg = f"temperature boundary {side}: {msg}"
-        raise EnergyInputError(msg) from None
-    raise EnergyInputError(f"temperature boundary {side} must be a TemperatureBC, a kind name, a (kind, value) "
-                           f"pair or a {{'kind', 'value'}} mapping, got {value!r}; kinds: {', '.join(KINDS)}")
-
-
-@dataclass(frozen=True)
-class TemperatureBCs:
-    """Thermal boundary conditions on the four sides (default: insulating everywhere).
-
-    Each side is a :class:`TemperatureBC`, a kind name, a ``(kind, value)`` pair or
-    a mapping ``{"kind": ..., "value": ...}``.
-
-    Examples
-    --------
-    >>> bcs = TemperatureBCs(top=("fixed", 273.0), bottom=("fixed", 1600.0))
-    >>> bcs.kinds()
-    ('insulating', 'insulating', 'fixed', 'fixed')
-    """
-
-    left: TemperatureBC = field(default_factory=TemperatureBC)
-    right: TemperatureBC = field(default_factory=TemperatureBC)
-    bottom: TemperatureBC = field(default_factory=TemperatureBC)
-    top: TemperatureBC = field(default_factory=TemperatureBC)
-
-    def __post_init__(self) -> None:
-        for side in SIDES:
-            object.__setattr__(self, side, _as_bc(getattr(self, side), side))
-
-    @classmethod
-    def from_mapping(cls, mapping: Mapping[str, Any]) -> "TemperatureBCs":
-        """Build from ``{"top": ("fixed", 0.0), "bottom": {"kind": "flux", "value": -0.03}, ...}``.
-
-        Missing sides are insulating; an unknown side raises :class:`EnergyInputError`.
-        """
-        for key in mapping:
-            if key not in SIDES:
-                raise EnergyInputError(f"unknown side {key!r} for a temperature boundary condition; "
-                                       f"allowed: {', '.join(SIDES)}")
-        return cls(**dict(mapping))
-
-    def kinds(self) -> tuple[str, str, str, str]:
-        """The four kinds in :data:`SIDES` order."""
-        return tuple(getattr(self, s).kind for s in SIDES)  # type: ignore[return-value]
-
-    @property
-    def has_fixed(self) -> bool:
-        """Whether some side has a fixed temperature (needed for a steady state)."""
-        return "fixed" in self.kinds()
 
 
 # --------------------------------------------------------------------- validation
@@ -330,7 +163,10 @@ def _sides(grid: Grid, bcs: "TemperatureBCs", kx: np.ndarray, ky: np.ndarray) ->
     for side in SIDES:
         cells, x, y, kb, length, d = geo[side]
         bc: TemperatureBC = getattr(bcs, side)
-        value = bc.evaluate(x, y, side)
+        try:
+            value = bc.evaluate(x, y, side)
+        except BoundaryConditionError as exc:
+            raise EnergyInputError(str(exc)) from None
         cond = 2.0 * kb * length / d if bc.kind == "fixed" else np.zeros_like(kb)
         out[side] = _Side(bc.kind, cells, length, cond, value)
     return out
@@ -351,134 +187,11 @@ def _check_bcs(bcs: Any) -> "TemperatureBCs":
     if isinstance(bcs, TemperatureBCs):
         return bcs
     if isinstance(bcs, Mapping):
-        return TemperatureBCs.from_mapping(bcs)
+        try:
+            return TemperatureBCs.from_mapping(bcs)
+        except BoundaryConditionError as exc:  # the solver's inputs fail as EnergyInputError
+            raise EnergyInputError(str(exc)) from None
     raise EnergyInputError(f"bcs must be a TemperatureBCs or a mapping side -> condition, got {type(bcs).__name__}")
-
-
-# ------------------------------------------------------------------- diagnostics
-def boundary_flux(T: np.ndarray, k: Any, bcs: "TemperatureBCs", grid: Grid,
-                  face_mean: str = "harmonic") -> dict[str, np.ndarray]:
-    """Outward heat flux density on every boundary face, as the discrete equations see it.
-
-    Parameters
-    ----------
-    T : ndarray, shape ``grid.shape("centres")``
-    k : float, ndarray at centres, or (kx, ky) at the vx/vy points
-        As for :func:`face_conductivity`.
-    bcs : TemperatureBCs
-    grid : Grid
-    face_mean : {"harmonic", "arithmetic"}
-
-    Returns
-    -------
-    dict
-        ``{"left", "right"}``: arrays of length ``ny - 1`` (at ``yc``);
-        ``{"bottom", "top"}``: arrays of length ``nx - 1`` (at ``xc``). Units of
-        ``k T / length`` (W m^-2), positive **out of** the domain.
-    """
-    bcs = _check_bcs(bcs)
-    T = _as_field(grid, "T (temperature at cell centres)", T, "centres")
-    kx, ky = face_conductivity(grid, k, face_mean)
-    return {s: _side_heat(d, T) / d.length for s, d in _sides(grid, bcs, kx, ky).items()}
-
-
-def heat_flow(T: np.ndarray, k: Any, bcs: "TemperatureBCs", grid: Grid,
-              face_mean: str = "harmonic") -> dict[str, float]:
-    """Total outward heat flow through each side (W per unit depth in SI units).
-
-    The sum over the faces of :func:`boundary_flux` times the face lengths, i.e.
-    exactly the boundary terms of the discrete heat balance: in a steady state
-    ``sum(heat_flow(...).values()) == sum(H) dx dy`` to solver tolerance.
-
-    Parameters
-    ----------
-    T, k, bcs, grid, face_mean
-        As for :func:`boundary_flux`.
-
-    Returns
-    -------
-    dict
-        ``{"left": Q, "right": Q, "bottom": Q, "top": Q}``, positive out of the domain.
-    """
-    bcs = _check_bcs(bcs)
-    T = _as_field(grid, "T (temperature at cell centres)", T, "centres")
-    kx, ky = face_conductivity(grid, k, face_mean)
-    return {s: float(_side_heat(d, T).sum()) for s, d in _sides(grid, bcs, kx, ky).items()}
-
-
-def nusselt(T: np.ndarray, k: Any, bcs: "TemperatureBCs", grid: Grid, side: str = "top",
-            delta_T: float | None = None, k_ref: float | None = None, face_mean: str = "harmonic") -> float:
-    """Nusselt number: mean heat flux through ``side`` over the conductive flux of the box.
-
-    ``Nu_top = (Q_top / Lx) / (k_ref delta_T / Ly)`` and
-    ``Nu_bottom = (-Q_bottom / Lx) / (k_ref delta_T / Ly)``, with ``Q`` the outward
-    :func:`heat_flow` (heat leaves through the top and enters through the
-    bottom of a box heated from below, so both are positive there, and a purely
-    conductive linear profile gives ``Nu = 1`` exactly). For a unit box with
-    ``T_bottom = 1, T_top = 0, k = 1`` this is the Blankenbach et al. (1989)
-    ``Nu = -int dT/dy(top) dx``.
-
-    Parameters
-    ----------
-    T : ndarray, shape ``grid.shape("centres")``
-    k : float, ndarray or (kx, ky)
-        Conductivity, as for :func:`face_conductivity`.
-    bcs : TemperatureBCs
-    grid : Grid
-    side : {"top", "bottom"}
-    delta_T : float, optional
-        Temperature difference across the box. Default: the mean bottom minus the
-        mean top temperature (both sides must then be ``fixed``).
-    k_ref : float, optional
-        Reference conductivity. Default: ``k`` itself when it is uniform; required
-        when ``k`` varies.
-    face_mean : {"harmonic", "arithmetic"}
-
-    Returns
-    -------
-    float
-    """
-    if side not in ("top", "bottom"):
-        raise EnergyInputError(f"nusselt side must be 'top' or 'bottom', got {side!r}")
-    bcs = _check_bcs(bcs)
-    if delta_T is None:
-        if bcs.bottom.kind != "fixed" or bcs.top.kind != "fixed":
-            raise EnergyInputError("nusselt needs delta_T unless the bottom and top temperatures are both fixed "
-                                   f"(got bottom={bcs.bottom.kind!r}, top={bcs.top.kind!r})")
-        tb = bcs.bottom.evaluate(grid.xc, np.full(grid.nx - 1, grid.y0), "bottom").mean()
-        tt = bcs.top.evaluate(grid.xc, np.full(grid.nx - 1, grid.y1), "top").mean()
-        delta_T = float(tb - tt)
-    if delta_T == 0 or not np.isfinite(delta_T):
-        raise EnergyInputError(f"nusselt needs a finite non-zero delta_T, got {delta_T!r}")
-    if k_ref is None:
-        kx, ky = face_conductivity(grid, k, face_mean)
-        kmin = min(kx.min(), ky.min())
-        kmax = max(kx.max(), ky.max())
-        if kmax - kmin > 1e-12 * kmax:
-            raise EnergyInputError("nusselt: k varies over the grid; pass the reference conductivity k_ref")
-        k_ref = float(kmax)
-    q = heat_flow(T, k, bcs, grid, face_mean)[side] / grid.lx
-    sign = 1.0 if side == "top" else -1.0
-    return float(sign * q / (k_ref * delta_T / grid.ly))
-
-
-def heat_content(T: np.ndarray, rhocp: Any, grid: Grid) -> float:
-    """Heat content ``sum(rhoCp T) dx dy`` (J per unit depth, relative to T = 0).
-
-    Parameters
-    ----------
-    T : ndarray, shape ``grid.shape("centres")``
-    rhocp : float or ndarray at centres
-        Volumetric heat capacity ``rho Cp``.
-    grid : Grid
-
-    Returns
-    -------
-    float
-    """
-    T = _as_field(grid, "T (temperature at cell centres)", T, "centres")
-    rc = _as_field(grid, "rhocp (volumetric heat capacity at cell centres)", rhocp, "centres", positive=True)
-    return float(np.sum(rc * T) * grid.dx * grid.dy)
 
 
 # ---------------------------------------------------------------------- pattern
@@ -819,10 +532,11 @@ class EnergySolver:
 
     # -- diagnostics ----------------------------------------------------------
     def heat_flow(self, T: np.ndarray, k: Any) -> dict[str, float]:
-        """Outward boundary heat flow per side for this solver's conditions (see :func:`heat_flow`)."""
+        """Outward boundary heat flow per side for this solver's conditions (see :func:`fdmm.heat_flow.heat_flow`)."""
+        from fdmm.heat_flow import heat_flow  # the diagnostics build on this module
+
         return heat_flow(T, k, self.bcs, self.grid, self.face_mean)
 
 
-__all__ = ["SIDES", "KINDS", "FACE_MEANS", "TemperatureBC", "TemperatureBCs", "EnergySolver", "EnergyResult",
-           "ConductionOperator", "EnergyInputError", "EnergySolveError", "EnergyConvergenceError",
-           "face_conductivity", "boundary_flux", "heat_flow", "nusselt", "heat_content"]
+__all__ = ["FACE_MEANS", "EnergySolver", "EnergyResult", "ConductionOperator", "EnergyInputError",
+           "EnergySolveError", "EnergyConvergenceError", "face_conductivity"]

@@ -291,7 +291,7 @@ class Model:
 
     def _thermal_diagnostics(self, fields: dict, estep: EnergyStep) -> dict[str, float]:
         """Temperature, heat and Nusselt-number columns of a step's diagnostics row."""
-        from fdmm.energy import heat_content, nusselt
+        from fdmm.heat_flow import heat_content, nusselt
 
         res, g = estep.result, self.grid
         row = {"repeats": estep.repeats, "T_mean": float(res.T.mean()),

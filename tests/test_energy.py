@@ -11,8 +11,9 @@ import pytest
 from scipy.optimize import brentq
 from scipy.special import erfc
 
-from fdmm.energy import (EnergyConvergenceError, EnergyInputError, EnergySolver, TemperatureBC, TemperatureBCs,
-                         boundary_flux, face_conductivity, heat_content, heat_flow, nusselt)
+from fdmm.boundary import BoundaryConditionError, TemperatureBC, TemperatureBCs
+from fdmm.energy import EnergyConvergenceError, EnergyInputError, EnergySolver, face_conductivity
+from fdmm.heat_flow import boundary_flux, heat_content, heat_flow, nusselt
 from fdmm.grid import Grid
 
 
@@ -332,16 +333,16 @@ def test_matrix_symmetric_and_factorisation_reuse():
 
 # --------------------------------------------------------------- validation
 def test_bc_validation_messages():
-    with pytest.raises(EnergyInputError, match=r"top.*unknown temperature boundary condition 'hot'.*"
+    with pytest.raises(BoundaryConditionError, match=r"top.*unknown temperature boundary condition 'hot'.*"
                                                r"allowed: fixed, insulating, flux"):
         TemperatureBCs(top=("hot", 1.0))
-    with pytest.raises(EnergyInputError, match=r"unknown side 'up'.*allowed: left, right, bottom, top"):
+    with pytest.raises(BoundaryConditionError, match=r"unknown side 'up'.*allowed: left, right, bottom, top"):
         TemperatureBCs.from_mapping({"up": ("fixed", 0.0)})
-    with pytest.raises(EnergyInputError, match="finite"):
+    with pytest.raises(BoundaryConditionError, match="finite"):
         TemperatureBC("fixed", np.nan)
-    with pytest.raises(EnergyInputError, match="insulating side takes no value"):
+    with pytest.raises(BoundaryConditionError, match="insulating side takes no value"):
         TemperatureBC("insulating", 3.0)
-    with pytest.raises(EnergyInputError, match="bottom.*unknown keys"):
+    with pytest.raises(BoundaryConditionError, match="bottom.*unknown keys"):
         TemperatureBCs(bottom={"kind": "flux", "q": 1.0})
     assert TemperatureBC("dirichlet", 1).kind == "fixed"
     assert TemperatureBC("neumann", 1).kind == "flux"

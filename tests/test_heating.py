@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from fdmm.boundary import SideBC, VelocityBCs
-from fdmm.energy import EnergySolver, TemperatureBCs
+from fdmm.boundary import TemperatureBCs
+from fdmm.energy import EnergySolver
 from fdmm.grid import Grid
 from fdmm.heating import (AdiabaticHeating, HeatingInputError, Radiogenic, ShearHeating, shear_strain_rate_nodes,
                           total_heating)
