@@ -39,11 +39,11 @@ from typing import Any, Callable, ClassVar, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from fdmm.boundary import KINDS as VELOCITY_KINDS
+from fdmm.boundary import VELOCITY_KINDS
 from fdmm.boundary import SIDES, BoundaryConditionError, SideBC, VelocityBCs
 from fdmm.expressions import BUILTIN_CONSTANTS, FUNCTIONS, Expression, ExpressionError
 from fdmm.grid import Grid
-from fdmm.materials import PROPERTIES, Constant, Law, MaterialError, ThermalExpansion, make_law
+from fdmm.laws import PROPERTIES, Constant, Law, MaterialError, ThermalExpansion, make_law
 
 # ---------------------------------------------------------------------------
 # Units
@@ -668,7 +668,7 @@ class BoundaryConfig:
 
     def temperature_bcs(self, t: float = 0.0):
         """The :class:`fdmm.energy.TemperatureBCs` at time ``t`` (expressions become ``f(x, y)``)."""
-        from fdmm.energy import TemperatureBC, TemperatureBCs  # imported on use: config does not need the solver
+        from fdmm.boundary import TemperatureBC, TemperatureBCs
 
         sides = {}
         for s in SIDES:
@@ -1499,7 +1499,7 @@ def _parse_value(text: str) -> Any:
 
 
 def _law_keys(current: Any) -> tuple[str, ...]:
-    from fdmm.materials import LAWS
+    from fdmm.laws import LAWS
 
     law = current.get("law", "constant") if isinstance(current, dict) else "constant"
     cls = LAWS.get(law)

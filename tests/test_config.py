@@ -11,7 +11,8 @@ from fdmm.config import (YEAR, ConfigError, apply_overrides, builtin_models, dum
                          layout_phase, load_model, parse_time)
 from fdmm.expressions import Expression
 from fdmm.grid import Grid
-from fdmm.materials import FrankKamenetskii, Hofmeister, MaterialTable, ThermalExpansion
+from fdmm.laws import FrankKamenetskii, Hofmeister, ThermalExpansion
+from fdmm.materials import MaterialTable
 
 BASE = """
 [domain]

@@ -1,12 +1,13 @@
-"""Material laws and per-phase evaluation (fdmm.materials), against hand-computed values."""
+"""Material laws and per-phase evaluation (fdmm.laws, fdmm.materials), against hand-computed values."""
 
 import math
 
 import numpy as np
 import pytest
 
-from fdmm.materials import (PROPERTY_NAMES, R_GAS, Arrhenius, Constant, FrankKamenetskii, Hofmeister, Material,
-                            MaterialError, MaterialTable, ThermalExpansion, make_law)
+from fdmm.laws import (PROPERTY_NAMES, R_GAS, Arrhenius, Constant, FrankKamenetskii, Hofmeister, MaterialError,
+                       ThermalExpansion, make_law)
+from fdmm.materials import Material, MaterialTable
 
 
 def test_constant():

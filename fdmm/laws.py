@@ -1,0 +1,508 @@
+"""Property laws of the materials: the laws, the six properties and :func:`make_law`.
+
+Each material (phase, :mod:`fdmm.materials`) has six properties, each given by a *law*, a function of
+temperature ``T`` (K) and, where a law needs it, pressure ``P`` (Pa):
+
+================== ============ ===================================================
+property           unit (SI)    laws
+================== ============ ===================================================
+``density``        kg/m^3       ``constant``, ``thermal_expansion``
+``viscosity``      Pa s         ``constant``, ``frank_kamenetskii``, ``arrhenius``
+``conductivity``   W/(m K)      ``constant``, ``hofmeister``
+``heat_capacity``  J/(kg K)     ``constant``
+``radiogenic_heat`` W/m^3       ``constant``
+``expansivity``    1/K          ``constant``
+================== ============ ===================================================
+
+The laws
+--------
+``constant``
+    ``value``.
+``thermal_expansion`` (density)
+    ``rho = rho0 (1 - alpha (T - T0))``, defaults ``alpha = 2.5e-5 1/K``,
+    ``T0 = 273.15 K``. (The paper's eq. 15, ``rho0 e^{1 - 2.5e-5 (T - T0)}``, is
+    garbled: as printed it gives ``e rho0 ~ 2.7 rho0`` at ``T = T0``; this is the
+    standard linearised form it stands for.)
+``frank_kamenetskii`` (viscosity, the paper's eq. 14)
+    ``eta = eta0 exp(-ln(eta0/eta1) (T - T0)/(T1 - T0))``: ``eta0`` at ``T0``,
+    ``eta1`` at ``T1``, exponential in between and beyond.
+``arrhenius`` (viscosity)
+    ``eta = A exp((E + P V)/(R T))``, or with a reference viscosity ``eta0`` at
+    ``Tref`` instead of ``A``: ``eta = eta0 exp(E/R (1/T - 1/Tref) + P V/(R T))``.
+    ``R = 8.314462618 J/(mol K)``, activation volume ``V`` defaults to 0 (then
+    no pressure is needed). Needs ``T > 0``.
+``hofmeister`` (conductivity, the paper's eq. 16)
+    ``k = a + b/(T + c)`` with ``a = 0.73 W/(m K)``, ``b = 1293 W/m``, ``c = 77 K``
+    by default. Needs ``T + c > 0``.
+
+Temperature-dependent viscosity laws accept optional cut-offs ``min`` and
+``max`` (applied after evaluation).
+
+Evaluation of a model's phases together is :class:`fdmm.materials.MaterialTable`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from dataclasses import dataclass
+from typing import Any, ClassVar, Iterable, Mapping
+
+import numpy as np
+
+#: The molar gas constant, J/(mol K).
+R_GAS: float = 8.314462618
+
+#: Property names, in the order :meth:`MaterialTable.evaluate` returns them.
+PROPERTY_NAMES: tuple[str, ...] = ("density", "viscosity", "conductivity", "heat_capacity", "radiogenic_heat",
+                                   "expansivity")
+
+
+class MaterialError(ValueError):
+    """An invalid law definition, or inputs a law cannot evaluate.
+
+    Attributes
+    ----------
+    problems : list of (str or None, str)
+        ``(key, message)`` pairs: the offending key of a law table (``"law"``,
+        ``"eta0"``, ...) or ``None``, and what is wrong.
+    """
+
+    def __init__(self, message: str, problems: list[tuple[str | None, str]] | None = None) -> None:
+        super().__init__(message)
+        self.problems = problems if problems is not None else [(None, message)]
+
+
+_REQUIRED = object()
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.6g}"
+
+
+# ---------------------------------------------------------------------------
+# Laws
+# ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Law:
+    """Base class of the property laws: a frozen parameter set plus :meth:`evaluate`.
+
+    Subclasses set ``law`` (the name used in model files), ``properties`` (the
+    properties they may describe) and ``uses_temperature``.
+    """
+
+    law: ClassVar[str] = ""
+    properties: ClassVar[tuple[str, ...]] = ()
+    uses_temperature: ClassVar[bool] = True
+
+    @property
+    def uses_pressure(self) -> bool:
+        """Whether :meth:`evaluate` needs ``P``."""
+        return False
+
+    def check_inputs(self, T: np.ndarray | None, P: np.ndarray | None) -> str | None:
+        """Why the law cannot be evaluated at these inputs, or ``None`` when it can."""
+        if self.uses_temperature:
+            if T is None:
+                return "needs the temperature, none was given"
+            bad = ~np.isfinite(T)
+            if bad.any():
+                return f"temperature is not finite at {int(bad.sum())} markers (e.g. {T[bad][0]!r})"
+        if self.uses_pressure:
+            if P is None:
+                return "needs the pressure (activation volume V is non-zero), none was given"
+            bad = ~np.isfinite(P)
+            if bad.any():
+                return f"pressure is not finite at {int(bad.sum())} markers"
+        return None
+
+    def evaluate(self, T: np.ndarray | None = None, P: np.ndarray | None = None) -> np.ndarray:  # pragma: no cover
+        """The property at temperatures ``T`` (K) and pressures ``P`` (Pa)."""
+        raise NotImplementedError
+
+    def to_dict(self) -> dict[str, Any] | float:
+        """The law as a model-file value: a number for ``constant``, else a table with ``law``."""
+        out: dict[str, Any] = {"law": self.law}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if v is not None:
+                out[f.name] = v
+        return out
+
+    @classmethod
+    def parameters(cls) -> dict[str, object]:
+        """Parameter names and defaults (``REQUIRED`` marks a required one)."""
+        out = {}
+        for f in dataclasses.fields(cls):
+            if f.default is not dataclasses.MISSING:
+                out[f.name] = f.default
+            else:
+                out[f.name] = _REQUIRED
+        return out
+
+
+def _positive(name: str, value: float, problems: list, strict: bool = True) -> None:
+    if value is None:
+        return
+    if not (math.isfinite(value) and (value > 0 if strict else value >= 0)):
+        problems.append((name, f"must be {'> 0' if strict else '>= 0'} and finite, got {value!r}"))
+
+
+def _finite(name: str, value: float, problems: list) -> None:
+    if value is not None and not math.isfinite(value):
+        problems.append((name, f"must be finite, got {value!r}"))
+
+
+def _raise(law: str, problems: list) -> None:
+    if problems:
+        raise MaterialError(f"{law}: " + "; ".join(f"{k}: {m}" if k else m for k, m in problems), problems)
+
+
+def _limits(log_v: np.ndarray, vmin: float | None, vmax: float | None) -> np.ndarray:
+    if vmin is not None or vmax is not None:
+        np.clip(log_v, -np.inf if vmin is None else math.log(vmin), np.inf if vmax is None else math.log(vmax),
+                out=log_v)
+    with np.errstate(over="ignore"):
+        return np.exp(log_v)
+
+
+@dataclass(frozen=True)
+class Constant(Law):
+    """A constant property, ``value`` (any property)."""
+
+    law: ClassVar[str] = "constant"
+    properties: ClassVar[tuple[str, ...]] = PROPERTY_NAMES
+    uses_temperature: ClassVar[bool] = False
+
+    value: float
+
+    def __post_init__(self) -> None:
+        p: list = []
+        _finite("value", self.value, p)
+        _raise(self.law, p)
+
+    def evaluate(self, T=None, P=None) -> np.ndarray:
+        """``value`` broadcast to the shape of ``T`` (a 0-d array without ``T``)."""
+        shape = np.shape(T) if T is not None else ()
+        return np.full(shape, self.value, dtype=float)
+
+    def to_dict(self) -> float:
+        """Just the number."""
+        return self.value
+
+
+@dataclass(frozen=True)
+class ThermalExpansion(Law):
+    """Linearised thermal expansion, ``rho = rho0 (1 - alpha (T - T0))``.
+
+    Parameters
+    ----------
+    rho0 : float
+        Density at ``T0`` (kg/m^3).
+    alpha : float, optional
+        Thermal expansion coefficient (1/K), default 2.5e-5.
+    T0 : float, optional
+        Reference temperature (K), default 273.15.
+    """
+
+    law: ClassVar[str] = "thermal_expansion"
+    properties: ClassVar[tuple[str, ...]] = ("density",)
+
+    rho0: float
+    alpha: float = 2.5e-5
+    T0: float = 273.15
+
+    def __post_init__(self) -> None:
+        p: list = []
+        _positive("rho0", self.rho0, p)
+        _positive("alpha", self.alpha, p, strict=False)
+        _finite("T0", self.T0, p)
+        _raise(self.law, p)
+
+    def evaluate(self, T=None, P=None) -> np.ndarray:
+        """Density at ``T``."""
+        T = np.asarray(T, dtype=float)
+        return self.rho0 * (1.0 - self.alpha * (T - self.T0))
+
+
+@dataclass(frozen=True)
+class FrankKamenetskii(Law):
+    """Frank-Kamenetskii viscosity (the paper's eq. 14).
+
+    ``eta = eta0 exp(-ln(eta0/eta1) (T - T0)/(T1 - T0))``, so ``eta(T0) = eta0`` and
+    ``eta(T1) = eta1``.
+
+    Parameters
+    ----------
+    eta0, eta1 : float
+        Viscosities (Pa s) at ``T0`` and ``T1``.
+    T0, T1 : float
+        The two reference temperatures (K), ``T0 != T1``.
+    min, max : float, optional
+        Cut-offs applied to the result.
+    """
+
+    law: ClassVar[str] = "frank_kamenetskii"
+    properties: ClassVar[tuple[str, ...]] = ("viscosity",)
+
+    eta0: float
+    eta1: float
+    T0: float
+    T1: float
+    min: float | None = None
+    max: float | None = None
+
+    def __post_init__(self) -> None:
+        p: list = []
+        _positive("eta0", self.eta0, p)
+        _positive("eta1", self.eta1, p)
+        _finite("T0", self.T0, p)
+        _finite("T1", self.T1, p)
+        if math.isfinite(self.T0) and math.isfinite(self.T1) and self.T0 == self.T1:
+            p.append(("T1", f"must differ from T0 (both {self.T0!r})"))
+        _check_limits(self, p)
+        _raise(self.law, p)
+
+    def evaluate(self, T=None, P=None) -> np.ndarray:
+        """Viscosity at ``T``."""
+        T = np.asarray(T, dtype=float)
+        gamma = math.log(self.eta0 / self.eta1) / (self.T1 - self.T0)
+        return _limits(math.log(self.eta0) - gamma * (T - self.T0), self.min, self.max)
+
+
+@dataclass(frozen=True)
+class Arrhenius(Law):
+    """Arrhenius (thermally activated) viscosity.
+
+    ``eta = A exp((E + P V)/(R T))``, or, given ``eta0`` and ``Tref`` instead of ``A``,
+    ``eta = eta0 exp(E/R (1/T - 1/Tref) + P V/(R T))`` (so ``eta(Tref) = eta0`` at ``P = 0``).
+
+    Parameters
+    ----------
+    E : float
+        Activation energy (J/mol), ``>= 0``.
+    A : float, optional
+        Pre-exponential viscosity (Pa s); give either ``A`` or ``eta0`` and ``Tref``.
+    eta0, Tref : float, optional
+        Reference viscosity (Pa s) at reference temperature (K).
+    R : float, optional
+        Gas constant, default :data:`R_GAS`.
+    V : float, optional
+        Activation volume (m^3/mol), default 0; non-zero values need the pressure.
+    min, max : float, optional
+        Cut-offs applied to the result.
+    """
+
+    law: ClassVar[str] = "arrhenius"
+    properties: ClassVar[tuple[str, ...]] = ("viscosity",)
+
+    E: float
+    A: float | None = None
+    eta0: float | None = None
+    Tref: float | None = None
+    R: float = R_GAS
+    V: float = 0.0
+    min: float | None = None
+    max: float | None = None
+
+    def __post_init__(self) -> None:
+        p: list = []
+        _positive("E", self.E, p, strict=False)
+        _positive("A", self.A, p)
+        _positive("eta0", self.eta0, p)
+        _positive("Tref", self.Tref, p)
+        _positive("R", self.R, p)
+        _finite("V", self.V, p)
+        ref = (self.eta0 is not None, self.Tref is not None)
+        if self.A is not None and any(ref):
+            p.append(("A", "give either A, or eta0 and Tref, not both"))
+        elif self.A is None and not all(ref):
+            missing = "eta0 and Tref" if not any(ref) else ("Tref" if ref[0] else "eta0")
+            p.append((None, f"give A (pre-exponential viscosity), or eta0 and Tref (missing: {missing})"))
+        _check_limits(self, p)
+        _raise(self.law, p)
+
+    @property
+    def uses_pressure(self) -> bool:
+        """True when the activation volume is non-zero."""
+        return self.V != 0.0
+
+    def check_inputs(self, T, P) -> str | None:
+        """As :meth:`Law.check_inputs`, plus ``T > 0``."""
+        problem = super().check_inputs(T, P)
+        if problem is None and T.size and not T.min() > 0.0:
+            problem = f"needs absolute temperature T > 0 (K); got T = {_fmt(float(T.min()))}"
+        return problem
+
+    def evaluate(self, T=None, P=None) -> np.ndarray:
+        """Viscosity at ``T`` (and ``P``)."""
+        T = np.asarray(T, dtype=float)
+        RT = self.R * T
+        if self.A is not None:
+            log_eta = math.log(self.A) + self.E / RT
+        else:
+            log_eta = math.log(self.eta0) + self.E / self.R * (1.0 / T - 1.0 / self.Tref)
+        if self.V != 0.0:
+            log_eta = log_eta + np.asarray(P, dtype=float) * self.V / RT
+        return _limits(np.array(log_eta, dtype=float), self.min, self.max)
+
+
+def _check_limits(law, p: list) -> None:
+    _positive("min", law.min, p)
+    _positive("max", law.max, p)
+    if law.min is not None and law.max is not None and not law.min <= law.max:
+        p.append(("max", f"must be >= min, got min={law.min!r}, max={law.max!r}"))
+
+
+@dataclass(frozen=True)
+class Hofmeister(Law):
+    """Temperature-dependent conductivity, ``k = a + b/(T + c)`` (the paper's eq. 16).
+
+    Parameters
+    ----------
+    a : float, optional
+        W/(m K), default 0.73.
+    b : float, optional
+        W/m, default 1293.
+    c : float, optional
+        K, default 77.
+    """
+
+    law: ClassVar[str] = "hofmeister"
+    properties: ClassVar[tuple[str, ...]] = ("conductivity",)
+
+    a: float = 0.73
+    b: float = 1293.0
+    c: float = 77.0
+
+    def __post_init__(self) -> None:
+        p: list = []
+        _finite("a", self.a, p)
+        _finite("b", self.b, p)
+        _finite("c", self.c, p)
+        _raise(self.law, p)
+
+    def check_inputs(self, T, P) -> str | None:
+        """As :meth:`Law.check_inputs`, plus ``T + c > 0``."""
+        problem = super().check_inputs(T, P)
+        if problem is None and T.size and not (T.min() + self.c) > 0.0:
+            problem = f"needs T + c > 0 (c = {_fmt(self.c)} K); got T = {_fmt(float(T.min()))}"
+        return problem
+
+    def evaluate(self, T=None, P=None) -> np.ndarray:
+        """Conductivity at ``T``."""
+        T = np.asarray(T, dtype=float)
+        return self.a + self.b / (T + self.c)
+
+
+#: Law classes by model-file name.
+LAWS: dict[str, type[Law]] = {cls.law: cls for cls in (Constant, ThermalExpansion, FrankKamenetskii, Arrhenius,
+                                                        Hofmeister)}
+
+
+@dataclass(frozen=True)
+class PropertySpec:
+    """What a property is: its unit, the laws it accepts and the range of valid values."""
+
+    name: str
+    unit: str
+    laws: tuple[str, ...]
+    strictly_positive: bool  # else: >= 0
+
+
+#: The six properties.
+PROPERTIES: dict[str, PropertySpec] = {
+    "density": PropertySpec("density", "kg/m^3", ("constant", "thermal_expansion"), True),
+    "viscosity": PropertySpec("viscosity", "Pa s", ("constant", "frank_kamenetskii", "arrhenius"), True),
+    "conductivity": PropertySpec("conductivity", "W/(m K)", ("constant", "hofmeister"), True),
+    "heat_capacity": PropertySpec("heat_capacity", "J/(kg K)", ("constant",), True),
+    "radiogenic_heat": PropertySpec("radiogenic_heat", "W/m^3", ("constant",), False),
+    "expansivity": PropertySpec("expansivity", "1/K", ("constant",), False),
+}
+
+
+def _suggest(word: str, allowed: Iterable[str]) -> str:
+    close = difflib.get_close_matches(word, list(allowed), n=1)
+    return f"did you mean {close[0]!r}? " if close else ""
+
+
+def _is_number(v: object) -> bool:
+    return not isinstance(v, bool) and isinstance(v, (int, float, np.integer, np.floating))
+
+
+def make_law(prop: str, spec: float | Mapping[str, Any] | Law) -> Law:
+    """Build the law of property ``prop`` from a model-file value.
+
+    Parameters
+    ----------
+    prop : str
+        One of :data:`PROPERTY_NAMES`.
+    spec : float, mapping or Law
+        A number (a ``constant`` law), a table ``{"law": NAME, **parameters}``
+        (``law`` defaults to ``"constant"``), or a ready law.
+
+    Returns
+    -------
+    Law
+
+    Raises
+    ------
+    MaterialError
+        Unknown property or law, unknown/missing/non-numeric parameters, or
+        parameter values the law refuses; ``problems`` lists each with its key.
+    """
+    if prop not in PROPERTIES:
+        raise MaterialError(f"unknown property {prop!r}; {_suggest(prop, PROPERTIES)}allowed: "
+                            f"{', '.join(PROPERTIES)}")
+    pspec = PROPERTIES[prop]
+    if isinstance(spec, Law):
+        law = spec
+        if law.law not in pspec.laws:
+            raise MaterialError(f"law {law.law!r} cannot describe {prop}; allowed: {', '.join(pspec.laws)}",
+                                [("law", f"law {law.law!r} cannot describe {prop}")])
+    elif _is_number(spec):
+        law = Constant(float(spec))
+    elif isinstance(spec, Mapping):
+        name = spec.get("law", "constant")
+        if not isinstance(name, str) or name not in pspec.laws:
+            hint = _suggest(name, pspec.laws) if isinstance(name, str) else ""
+            msg = f"unknown {prop} law {name!r}; {hint}allowed: {', '.join(pspec.laws)}"
+            raise MaterialError(msg, [("law", msg)])
+        cls = LAWS[name]
+        params = cls.parameters()
+        problems: list[tuple[str | None, str]] = []
+        kwargs = {}
+        for key, value in spec.items():
+            if key == "law":
+                continue
+            if key not in params:
+                problems.append((key, f"unknown parameter {key!r} of law {name!r}; "
+                                      f"{_suggest(key, params)}allowed: {', '.join(params)}"))
+            elif not _is_number(value):
+                problems.append((key, f"must be a number, got {value!r}"))
+            else:
+                kwargs[key] = float(value)
+        for key, default in params.items():
+            if default is _REQUIRED and key not in spec:
+                problems.append((key, f"required by law {name!r}"))
+        if all(k in kwargs for k, d in params.items() if d is _REQUIRED and k in spec) and \
+                all(k in spec for k, d in params.items() if d is _REQUIRED):
+            try:  # also report the law's own checks when only unknown keys were found
+                law = cls(**kwargs)
+            except MaterialError as exc:
+                problems.extend(exc.problems)
+        if problems:
+            raise MaterialError(f"{prop} law {name!r}: " + "; ".join(f"{k}: {m}" if k else m for k, m in problems),
+                                problems)
+    else:
+        msg = (f"{prop} must be a number ({pspec.unit}) or a table with 'law' "
+               f"(one of {', '.join(pspec.laws)}), got {spec!r}")
+        raise MaterialError(msg)
+    if isinstance(law, Constant):
+        v = law.value
+        if not (v > 0 if pspec.strictly_positive else v >= 0):
+            rel = "> 0" if pspec.strictly_positive else ">= 0"
+            raise MaterialError(f"{prop} must be {rel} ({pspec.unit}), got {v!r}")
+    return law
