@@ -167,13 +167,14 @@ def test_builtin_models_load():
 def test_overrides():
     raw = tomllib.loads(builtin_models()["falling-block"].read_text())
     cfg = load_model(apply_overrides(raw, [
-        "time.steps=10", "domain.nx=31", "time.end_time=3 Myr", "interpolator.name=sph_cubic",
+        "time.steps=10", "domain.nx=31", "time.end_time=3 Myr", "interpolator.name=sph-cubic", "interpolator.h_factor=1.5",
         "materials.block.viscosity=1e23", "boundary.velocity.top=no_slip", "layout.0.x0=150e3",
         "physics.gravity=[0, -10]", "boundary.velocity.left.kind=velocity", 'boundary.velocity.left.vy="1e-9 * t"',
         'materials.block.density={law = "thermal_expansion", rho0 = 3300}', "materials.block.density.alpha=3e-5",
     ]))
     assert cfg.time.steps == 10 and cfg.domain.nx == 31 and cfg.time.end_time == 3e6 * YEAR
-    assert cfg.interpolator.name == "sph_cubic" and cfg.materials[1].viscosity.value == 1e23
+    assert cfg.interpolator.name == "sph-cubic" and cfg.materials[1].viscosity.value == 1e23
+    assert dict(cfg.interpolator.params) == {"h_factor": 1.5}  # mic's stencil went with the old name
     assert cfg.boundary.velocity["top"].kind == "no_slip" and cfg.layout[0].x0 == 150e3
     assert cfg.physics.gravity == (0.0, -10.0)
     assert cfg.materials[1].density == ThermalExpansion(3300.0, alpha=3e-5)
@@ -356,8 +357,11 @@ def test_annotated_example_in_the_docs_loads():
     assert cfg.material_ids == {"mantle": 0, "plume": 1} and cfg.time.steps == 500
 
 
-def test_viscosity_averagings_match_the_interpolators():
+def test_viscosity_averagings_come_from_the_interpolators():
     base = pytest.importorskip("fdmm.interpolators.base")
-    from fdmm.config import VISCOSITY_AVERAGINGS
+    from fdmm.config import InterpolatorConfig
+    from fdmm.config.fields import Choice
 
-    assert tuple(base.AVERAGINGS) == VISCOSITY_AVERAGINGS
+    field = InterpolatorConfig.model_fields["viscosity_averaging"]
+    (averaging,) = [m for m in field.metadata if isinstance(m, Choice)]
+    assert averaging.allowed() == tuple(base.AVERAGINGS)

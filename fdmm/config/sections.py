@@ -1,0 +1,484 @@
+"""The sections of a model file other than the layout and the boundary: the schema's tables.
+
+Each class is one TOML table; its fields are the keys, with their types, defaults,
+limits and descriptions (the reference docs are generated from them,
+:mod:`fdmm.config.docs`). Choices come from their registries: marker layouts
+(:data:`fdmm.markers.LAYOUTS`), solver backends (:data:`fdmm.linalg.PREFERENCE`),
+interpolators (:func:`fdmm.interpolators.available`, parameters checked by
+:func:`fdmm.interpolators.parameter_problems`), viscosity averagings
+(:data:`fdmm.interpolators.base.AVERAGINGS`), property laws (:data:`fdmm.laws.LAWS`).
+"""
+
+import math
+import re
+from pathlib import Path
+from types import MappingProxyType
+from typing import Annotated, Any, ClassVar, Mapping
+
+from pydantic import AfterValidator, BeforeValidator, Field, ValidationInfo, field_validator, model_validator
+
+from fdmm.config.errors import closest, problem, problems
+from fdmm.config.fields import (Duration, Integer, MaterialName, Number, Section, choice, context, expression,
+                                is_number, is_si, law, number_or_expression, number_pair, string_list)
+from fdmm.config.units import LENGTH_UNITS, TIME_UNITS, UNIT_SYSTEMS, VELOCITY_UNITS
+from fdmm.grid import Grid
+from fdmm.laws import Constant, ThermalExpansion
+
+#: What happens to markers that leave the domain.
+OUTSIDE_POLICIES: tuple[str, ...] = ("remove", "clamp")
+#: Forms of the adiabatic heating term ``alpha T Dp/Dt``: with the dynamic pressure, or hydrostatic ``-rho g.v``.
+ADIABATIC_FORMS: tuple[str, ...] = ("pressure", "hydrostatic")
+#: Default output fields (grid shorthand of ``fdmm``: rho, eta_s, T, vx, vy, p; phase on markers).
+DEFAULT_OUTPUT_FIELDS: tuple[str, ...] = ("phase", "rho", "eta_s", "T", "vx", "vy", "p")
+
+_NAME_RE = re.compile(r"^[A-Za-z0-9_-]+$")
+
+
+def _averagings() -> tuple[str, ...]:
+    from fdmm.interpolators.base import AVERAGINGS  # the one definition, with the schemes
+
+    return tuple(AVERAGINGS)
+
+
+def _layouts() -> tuple[str, ...]:
+    from fdmm.markers import LAYOUTS  # the seeding layouts live with the markers
+
+    return tuple(LAYOUTS)
+
+
+def _backends() -> tuple[str, ...]:
+    from fdmm.linalg import PREFERENCE  # the backend names live with the backends
+
+    return ("auto", *PREFERENCE)
+
+
+class ModelInfo(Section):
+    """``[model]``: name, description and the background material (the phase before any layout shape)."""
+
+    name: str = Field(None, validate_default=True, description="Model name (default: the file name).")
+    description: str = Field("", description="One line on what the model is.")
+    background: MaterialName = Field(None, validate_default=True,
+                                     description="The material everywhere before the layout (default: the first).")
+
+    @field_validator("name", mode="before")
+    @classmethod
+    def _default_name(cls, v: Any, info: ValidationInfo) -> Any:
+        if v is not None:
+            return v
+        source = context(info).get("source")
+        return Path(source).stem if source and source not in ("<text>", "<dict>") else "model"
+
+    @field_validator("background", mode="before")
+    @classmethod
+    def _default_background(cls, v: Any, info: ValidationInfo) -> Any:
+        if v is not None:
+            return v
+        names = context(info).get("materials") or ()
+        return names[0] if names else ""
+
+
+def _greater(lo: str):
+    def check(v: Any, info: ValidationInfo) -> Any:
+        a = info.data.get(lo, 0.0)
+        if v is not None and a is not None and not v > a:
+            raise problem(f"must be greater than domain.{lo} = {a:g}, got {v:g}")
+        return v
+    return check
+
+
+class DomainConfig(Section):
+    """``[domain]``: the box ``[x0, x1] x [y0, y1]`` (metres in SI; y up) and ``nx x ny`` basic nodes."""
+
+    x0: Number = Field(0.0, description="Left edge.")
+    x1: Number | None = Field(None, description="Right edge (or give width).")
+    y0: Number = Field(0.0, description="Bottom edge.")
+    y1: Number | None = Field(None, description="Top edge (or give height).")
+    width_: float | None = Field(None, gt=0.0, validation_alias="width", description="x1 - x0 (instead of x1).")
+    height_: float | None = Field(None, gt=0.0, validation_alias="height", description="y1 - y0 (instead of y1).")
+    nx: Integer = Field(ge=3, description="Basic nodes in x.")
+    ny: Integer = Field(ge=3, description="Basic nodes in y.")
+
+    _x1 = field_validator("x1")(_greater("x0"))
+    _y1 = field_validator("y1")(_greater("y0"))
+
+    @model_validator(mode="after")
+    def _sizes(self) -> "DomainConfig":
+        found = []
+        for lo, hi, size in (("x0", "x1", "width"), ("y0", "y1", "height")):
+            b, w = getattr(self, hi), getattr(self, size + "_")
+            if b is not None and w is not None:
+                found.append((size, f"give either domain.{hi} or domain.{size}, not both"))
+            elif b is None and w is None:
+                found.append((hi, f"required: give {hi} or {size}"))
+            elif w is not None:  # the size becomes the upper bound; only the bounds are kept
+                self.__dict__[hi] = getattr(self, lo) + w
+                self.__dict__[size + "_"] = None
+        if found:
+            raise problems(found)
+        return self
+
+    @property
+    def width(self) -> float:
+        """``x1 - x0``."""
+        return self.x1 - self.x0
+
+    @property
+    def height(self) -> float:
+        """``y1 - y0``."""
+        return self.y1 - self.y0
+
+    def grid(self) -> Grid:
+        """The :class:`fdmm.grid.Grid`."""
+        return Grid(self.nx, self.ny, self.x0, self.x1, self.y0, self.y1)
+
+
+UnitSystem = choice("unit system", UNIT_SYSTEMS)
+TimeUnit = choice("time unit", tuple(TIME_UNITS))
+LengthUnit = choice("length unit", tuple(LENGTH_UNITS))
+VelocityUnit = choice("velocity unit", tuple(VELOCITY_UNITS))
+
+
+def _si_only(v: Any, info: ValidationInfo) -> Any:
+    if info.data.get("system") == "nondimensional":
+        raise problem("display units apply to system = 'si' only")
+    return v
+
+
+class UnitsConfig(Section):
+    """``[units]``: the unit system and, for SI, the units used for display (output, plots, logs).
+
+    Computation is always in the base units (SI: m, s, kg, K, Pa); the display
+    units only scale what is shown.
+    """
+
+    system: UnitSystem = Field("si", description="Unit system.")
+    time: TimeUnit = Field("Myr", description="Display time unit (SI).")
+    length: LengthUnit = Field("km", description="Display length unit (SI).")
+    velocity: VelocityUnit = Field("cm/yr", description="Display velocity unit (SI).")
+
+    _display = field_validator("time", "length", "velocity")(_si_only)
+
+    @property
+    def si(self) -> bool:
+        """True for SI units."""
+        return self.system == "si"
+
+    @property
+    def time_scale(self) -> float:
+        """Seconds per display time unit (1 for nondimensional models)."""
+        return TIME_UNITS[self.time] if self.si else 1.0
+
+    @property
+    def length_scale(self) -> float:
+        """Metres per display length unit (1 for nondimensional models)."""
+        return LENGTH_UNITS[self.length] if self.si else 1.0
+
+    @property
+    def velocity_scale(self) -> float:
+        """m/s per display velocity unit (1 for nondimensional models)."""
+        return VELOCITY_UNITS[self.velocity] if self.si else 1.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """The table; a nondimensional model writes its system only."""
+        return super().to_dict() if self.si else {"system": self.system}
+
+
+def _gravity(v: Any, info: ValidationInfo) -> Any:
+    if v is None:
+        return (0.0, -9.81) if is_si(info) else (0.0, -1.0)
+    return number_pair("[gx, gy]")(v) if not isinstance(v, tuple) else v
+
+
+AdiabaticForm = choice("form", ADIABATIC_FORMS)
+
+
+class PhysicsConfig(Section):
+    """``[physics]``: gravity (y up) and the switches of the energy equation's terms.
+
+    ``rayleigh`` (nondimensional models only) is the Rayleigh number the model was
+    given by; ``gravity`` is then derived from it (:func:`fdmm.config.rayleigh.rayleigh_number`,
+    docs/thermal.md).
+    """
+
+    gravity: Annotated[tuple[float, float], BeforeValidator(_gravity)] = Field(
+        None, validate_default=True, description="Gravity [gx, gy] (y up); default [0, -9.81] (SI), [0, -1].")
+    energy: bool = Field(True, description="Solve the energy equation.")
+    radiogenic_heating: bool = Field(False, description="Heating term: radiogenic heat of the materials.")
+    shear_heating: bool = Field(False, description="Heating term: shear (viscous) heating.")
+    adiabatic_heating: bool = Field(False, description="Heating term: adiabatic heating alpha T Dp/Dt.")
+    adiabatic_form: AdiabaticForm = Field(
+        "pressure", description="Adiabatic term with the dynamic pressure or hydrostatic (-rho g.v).")
+    rayleigh: float | None = Field(None, gt=0.0, description="Rayleigh number (nondimensional models; sets "
+                                                             "gravity).")
+
+    @model_validator(mode="after")
+    def _rayleigh(self, info: ValidationInfo) -> "PhysicsConfig":
+        if self.rayleigh is None:
+            return self
+        if is_si(info):
+            raise problem("a Rayleigh number defines nondimensional models only (set units.system = "
+                          "'nondimensional'); SI models give gravity", "rayleigh")
+        if "gravity" in self.model_fields_set:
+            raise problem("give either physics.rayleigh or physics.gravity, not both (the Rayleigh number "
+                          "sets gravity)", "rayleigh")
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        """The table: ``rayleigh`` instead of ``gravity`` for a model given by its Rayleigh number."""
+        out = super().to_dict()
+        if self.rayleigh is None:
+            return out
+        del out["gravity"]
+        return {"rayleigh": out.pop("rayleigh"), **out}
+
+
+def _temperature(v: Any, info: ValidationInfo) -> Any:
+    if is_number(v) and is_si(info) and v < 0:
+        raise problem(f"must be >= 0 K, got {float(v)!r}")
+    return v
+
+
+MaterialTemperature = Annotated[number_or_expression(("x", "y"), "K"), AfterValidator(_temperature)]
+Density, Viscosity, Expansivity = law("density"), law("viscosity"), law("expansivity")
+Conductivity = law("conductivity", (3.0, 1.0))
+HeatCapacity = law("heat_capacity", (1000.0, 1.0))
+RadiogenicHeat = law("radiogenic_heat", (0.0, 0.0))
+
+
+class MaterialConfig(Section):
+    """``[materials.NAME]``: one phase.
+
+    Attributes
+    ----------
+    name : str
+    id : int
+        Phase id (position in the file, from 0).
+    density, viscosity, conductivity, heat_capacity, radiogenic_heat, expansivity : fdmm.laws.Law
+    temperature : float or Expression or None
+        Initial temperature of the material (``None``: the model default).
+    """
+
+    name: str = Field(validation_alias="#name", exclude=True)
+    id: int = Field(validation_alias="#id", exclude=True)
+    density: Density = Field(description="Density.")
+    viscosity: Viscosity = Field(description="Viscosity.")
+    conductivity: Conductivity = Field(None, validate_default=True, description="Conductivity; default 3 (SI), 1.")
+    heat_capacity: HeatCapacity = Field(None, validate_default=True, description="Heat capacity; default 1000 (SI), 1.")
+    radiogenic_heat: RadiogenicHeat = Field(None, validate_default=True, description="Radiogenic heat production; default 0.")
+    expansivity: Expansivity = Field(None, validate_default=True, description=(
+        "Thermal expansivity (for adiabatic heating); default: the density law's alpha, else 0."))
+    temperature: MaterialTemperature = Field(
+        None, description="Initial temperature of the material (default 273.15 K in SI, 0).")
+
+    @field_validator("expansivity", mode="before")
+    @classmethod
+    def _expansivity(cls, v: Any, info: ValidationInfo) -> Any:
+        if v is not None:
+            return v
+        dens = info.data.get("density")
+        return Constant(dens.alpha if isinstance(dens, ThermalExpansion) else 0.0)
+
+
+
+def _material_key(name: str) -> str:
+    if not _NAME_RE.match(name):
+        raise problem("a material name may use letters, digits, '_' and '-' only")
+    return name
+
+
+def _number_materials(v: Any) -> Any:
+    if v is None:
+        return {}
+    if not isinstance(v, dict):
+        return v
+    return {k: ({**m, "#name": k, "#id": i} if isinstance(m, dict) else m) for i, (k, m) in enumerate(v.items())}
+
+
+def _some_materials(v: Mapping[str, MaterialConfig]) -> Mapping[str, MaterialConfig]:
+    if not v:
+        raise problem("at least one material is required ([materials.NAME] with density and viscosity)")
+    return MappingProxyType(dict(v))
+
+
+#: ``[materials]``: the materials by name, in file order (phase ids from 0).
+Materials = Annotated[dict[Annotated[str, AfterValidator(_material_key)], MaterialConfig],
+                      BeforeValidator(_number_materials), AfterValidator(_some_materials)]
+
+
+def _registry_problems(name: Any, params: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """Registry problems of an interpolator name and its parameters, keys relative to the section."""
+    from fdmm import interpolators  # the registry validates names and parameters without building a scheme
+
+    found = interpolators.parameter_problems(name, params)
+    if found and found[0][0] == "name":  # a misspelt name: check the parameters against the scheme meant
+        meant = closest(name, interpolators.available())
+        if meant is not None:
+            found += [p for p in interpolators.parameter_problems(meant, params) if p[0] != "name"]
+    return [(f"../{key}" if key else "..", msg) for key, msg in found]
+
+
+Averaging = choice("averaging", _averagings)
+
+
+class InterpolatorConfig(Section):
+    """``[interpolator]``: the scheme name, the viscosity averaging and the scheme's raw parameters.
+
+    ``params`` is passed unchanged to ``interpolators.create(name, params)``; it was
+    checked against the registry when the file was read.
+    """
+
+    #: Any further key is a parameter of the scheme.
+    OPEN: ClassVar[bool] = True
+
+    name: str = Field("mic", description="The scheme (fdmm interpolators lists them).")
+    viscosity_averaging: Averaging = Field(
+        "arithmetic", description="Marker -> grid averaging of viscosity.")
+    params: Mapping[str, Any] = Field(default_factory=dict, validation_alias="#params", strict=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _collect(cls, data: Any) -> Any:
+        if not isinstance(data, dict) or "#params" in data:
+            return data
+        fixed = ("name", "viscosity_averaging")
+        return {**{k: v for k, v in data.items() if k in fixed},
+                "#params": {k: v for k, v in data.items() if k not in fixed}}
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        if not v.strip():
+            raise problem("must not be empty")
+        return v
+
+    @field_validator("params")
+    @classmethod
+    def _params(cls, v: Mapping[str, Any], info: ValidationInfo) -> Mapping[str, Any]:
+        name = info.data.get("name")
+        found = _registry_problems(name, v) if isinstance(name, str) else []
+        if found:
+            raise problems(found)
+        return MappingProxyType(dict(v))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The table: name, averaging and the scheme's parameters."""
+        import copy
+
+        return {"name": self.name, "viscosity_averaging": self.viscosity_averaging,
+                **copy.deepcopy(dict(self.params))}
+
+
+MarkerLayout = choice("marker layout", _layouts)
+OutsidePolicy = choice("policy", OUTSIDE_POLICIES)
+
+
+class MarkersConfig(Section):
+    """``[markers]``: seeding and population control.
+
+    ``min_per_cell`` / ``max_per_cell`` of ``None`` mean the defaults
+    ``max(1, per_cell // 4)`` and ``4 * per_cell`` (see :attr:`limits`).
+    ``subgrid_diffusion`` is the coefficient ``d`` of the markers' subgrid
+    temperature diffusion (:mod:`fdmm.subgrid`); 0 (the default) switches it off.
+    """
+
+    per_cell: Integer = Field(16, ge=1, description="Markers per cell at the start.")
+    layout: MarkerLayout = Field("regular", validate_default=True, description="Seeding pattern.")
+    seed: Integer = Field(0, ge=0, description="Random seed (jittered, random layouts).")
+    min_per_cell: Integer | None = Field(None, ge=0, description="Population control: fewest markers per "
+                                                                 "cell (default per_cell // 4, at least 1).")
+    max_per_cell: Integer | None = Field(None, ge=1, description="Population control: most markers per cell "
+                                                                 "(default 4 per_cell).")
+    outside: OutsidePolicy = Field("remove", description="Markers that leave the domain.")
+    subgrid_diffusion: float = Field(0.0, ge=0.0, description="Subgrid temperature diffusion coefficient d "
+                                                              "(0: off).")
+
+    @field_validator("layout")
+    @classmethod
+    def _square(cls, v: str, info: ValidationInfo) -> str:
+        n = info.data.get("per_cell")
+        if isinstance(n, int) and v in ("regular", "jittered") and math.isqrt(n) ** 2 != n:
+            k = math.isqrt(n)
+            raise problem(f"layout {v!r} needs a perfect square (k x k markers per cell), got {n}; "
+                          f"nearest: {k * k} or {(k + 1) ** 2}", "../per_cell")
+        return v
+
+    @field_validator("min_per_cell", "max_per_cell")
+    @classmethod
+    def _around(cls, v: int | None, info: ValidationInfo) -> int | None:
+        n = info.data.get("per_cell")
+        if v is None or not isinstance(n, int):
+            return v
+        if info.field_name == "min_per_cell" and v > n:
+            raise problem(f"must be <= per_cell = {n}, got {v}")
+        if info.field_name == "max_per_cell" and v < n:
+            raise problem(f"must be >= per_cell = {n}, got {v}")
+        return v
+
+    @property
+    def limits(self) -> tuple[int, int]:
+        """``(min, max)`` markers per cell for population control, defaults resolved."""
+        lo = self.min_per_cell if self.min_per_cell is not None else max(1, self.per_cell // 4)
+        hi = self.max_per_cell if self.max_per_cell is not None else 4 * self.per_cell
+        return lo, hi
+
+
+class TimeConfig(Section):
+    """``[time]``: when to stop and how large a step may be.
+
+    Times are in seconds (SI) or model units. The run stops after ``steps``
+    steps or at ``end_time``, whichever comes first (either may be ``None``,
+    not both). Each step's ``dt`` is the smallest of: ``courant`` times the
+    time to cross a cell at the largest velocity, ``max_dt``, and the step
+    that keeps the largest temperature change below ``max_temperature_change``.
+    With ``steady_tolerance`` set the run also stops at a steady state: when the
+    means of the Nusselt numbers and vrms over the last ``steady_window`` steps and
+    over the window before differ by less than it, relative, for ``steady_window``
+    steps in a row (:mod:`fdmm.steady`).
+    """
+
+    steps: Integer | None = Field(None, ge=0, description="Number of steps.")
+    end_time: Duration = Field(None, description="Model time to stop at.")
+    courant: float = Field(0.5, gt=0.0, le=1.0, description="Courant number of the step.")
+    max_dt: Duration = Field(None, description="Largest step.")
+    max_temperature_change: float | None = Field(None, gt=0.0, description="Largest temperature change per "
+                                                                            "step (K per step).")
+    steady_tolerance: float | None = Field(None, gt=0.0, description="Stop at a steady state within this "
+                                                                     "relative change.")
+    steady_window: Integer = Field(10, ge=2, description="Steps averaged by the steady-state test.")
+
+    @model_validator(mode="after")
+    def _stop(self) -> "TimeConfig":
+        if self.steps is None and self.end_time is None:
+            raise problem("give steps, end_time, or both (the run stops at whichever comes first)")
+        return self
+
+
+class OutputConfig(Section):
+    """``[output]``: what to write and how often (``every`` steps; ``checkpoint_every = 0``: never)."""
+
+    every: Integer = Field(10, ge=1, description="Write output every this many steps.")
+    fields: Annotated[tuple[str, ...], BeforeValidator(string_list)] = Field(
+        DEFAULT_OUTPUT_FIELDS, description="Fields to write.")
+    png: bool = Field(True, description="Write PNG images.")
+    paraview: bool = Field(True, description="Write ParaView files.")
+    checkpoint_every: Integer = Field(0, ge=0, description="Checkpoint every this many steps (0: never).")
+    markers_in_png: Integer = Field(0, ge=0, description="Markers drawn in the images.")
+    directory: str | None = Field(None, description="Output directory.")
+
+
+Backend = choice("solver backend", _backends)
+
+
+class SolverConfig(Section):
+    """``[solver]``: the direct-solver backend (``"auto"`` or a name of :mod:`fdmm.linalg`)."""
+
+    backend: Backend = Field("auto", description="Direct-solver backend.")
+
+
+TemperatureExpression = expression(("x", "y"), numbers=True)
+
+
+class InitialTemperatureConfig(Section):
+    """``[initial_temperature]``: one expression for the initial temperature, overriding the materials'."""
+
+    expression: TemperatureExpression = Field(description="Initial temperature in x, y.")
