@@ -126,7 +126,10 @@ def child(tp: Any, key: Any) -> tuple[Any, Any, str]:
 def is_table(tp: Any) -> bool:
     """Whether a value of type ``tp`` is a table or an array of tables (it has keys below it)."""
     tp = unwrap(tp)
-    return is_model(tp) or bool(union_models(tp)) or typing.get_origin(tp) in (dict, Mapping, tuple)
+    if typing.get_origin(tp) is tuple:  # an array of tables (the layout), not an array of values
+        inner = unwrap(typing.get_args(tp)[0])
+        return is_model(inner) or bool(union_models(inner))
+    return is_model(tp) or bool(union_models(tp)) or typing.get_origin(tp) in (dict, Mapping)
 
 
 def walk(root: type[BaseModel], loc: tuple, raw: Any = None) -> list[Step]:
