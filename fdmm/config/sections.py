@@ -330,7 +330,8 @@ class InterpolatorConfig(Section):
     #: Any further key is a parameter of the scheme.
     OPEN: ClassVar[bool] = True
 
-    name: str = Field("mic", description="The scheme (fdmm interpolators lists them).")
+    name: str = Field("mic", description="A registered scheme (the built-in ones are in the table below; "
+                                         "`fdmm interpolators` lists all).")
     viscosity_averaging: Averaging = Field(
         "arithmetic", description="Marker -> grid averaging of viscosity.")
     params: Mapping[str, Any] = Field(default_factory=dict, validation_alias="#params", strict=False)
