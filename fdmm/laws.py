@@ -45,11 +45,14 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 from dataclasses import dataclass
-from typing import Any, ClassVar, Iterable, Mapping
+from typing import Annotated, Any, ClassVar, Iterable, Mapping
 
 import numpy as np
+from pydantic import BaseModel, BeforeValidator, ConfigDict, ValidationError, create_model
+from pydantic_core import PydanticCustomError
 
 #: The molar gas constant, J/(mol K).
 R_GAS: float = 8.314462618
@@ -470,32 +473,7 @@ def make_law(prop: str, spec: float | Mapping[str, Any] | Law) -> Law:
             hint = _suggest(name, pspec.laws) if isinstance(name, str) else ""
             msg = f"unknown {prop} law {name!r}; {hint}allowed: {', '.join(pspec.laws)}"
             raise MaterialError(msg, [("law", msg)])
-        cls = LAWS[name]
-        params = cls.parameters()
-        problems: list[tuple[str | None, str]] = []
-        kwargs = {}
-        for key, value in spec.items():
-            if key == "law":
-                continue
-            if key not in params:
-                problems.append((key, f"unknown parameter {key!r} of law {name!r}; "
-                                      f"{_suggest(key, params)}allowed: {', '.join(params)}"))
-            elif not _is_number(value):
-                problems.append((key, f"must be a number, got {value!r}"))
-            else:
-                kwargs[key] = float(value)
-        for key, default in params.items():
-            if default is _REQUIRED and key not in spec:
-                problems.append((key, f"required by law {name!r}"))
-        if all(k in kwargs for k, d in params.items() if d is _REQUIRED and k in spec) and \
-                all(k in spec for k, d in params.items() if d is _REQUIRED):
-            try:  # also report the law's own checks when only unknown keys were found
-                law = cls(**kwargs)
-            except MaterialError as exc:
-                problems.extend(exc.problems)
-        if problems:
-            raise MaterialError(f"{prop} law {name!r}: " + "; ".join(f"{k}: {m}" if k else m for k, m in problems),
-                                problems)
+        law = _law_from_table(prop, name, spec)
     else:
         msg = (f"{prop} must be a number ({pspec.unit}) or a table with 'law' "
                f"(one of {', '.join(pspec.laws)}), got {spec!r}")
@@ -505,4 +483,55 @@ def make_law(prop: str, spec: float | Mapping[str, Any] | Law) -> Law:
         if not (v > 0 if pspec.strictly_positive else v >= 0):
             rel = "> 0" if pspec.strictly_positive else ">= 0"
             raise MaterialError(f"{prop} must be {rel} ({pspec.unit}), got {v!r}")
+    return law
+
+
+def _number(v: Any) -> float:
+    if not _is_number(v):
+        raise PydanticCustomError("number", "must be a number, got {value}", {"value": repr(v)})
+    return float(v)
+
+
+_Number = Annotated[float, BeforeValidator(_number)]
+
+
+@functools.lru_cache(maxsize=None)
+def parameter_model(law: str) -> type[BaseModel]:
+    """The pydantic model of the parameters of law ``law`` (the keys of its table besides ``law``)."""
+    fields = {}
+    for key, default in LAWS[law].parameters().items():
+        fields[key] = (_Number, ...) if default is _REQUIRED else (_Number | None, default)
+    return create_model(f"{LAWS[law].__name__}Parameters", __config__=ConfigDict(extra="forbid"), **fields)
+
+
+def _parameter_problem(law: str, err: dict) -> tuple[str | None, str]:
+    key = str(err["loc"][0]) if err["loc"] else None
+    params = LAWS[law].parameters()
+    if err["type"] == "extra_forbidden":
+        return key, f"unknown parameter {key!r} of law {law!r}; {_suggest(key, params)}allowed: {', '.join(params)}"
+    if err["type"] == "missing":
+        return key, f"required by law {law!r}"
+    return key, err["msg"]
+
+
+def _law_from_table(prop: str, name: str, spec: Mapping[str, Any]) -> Law:
+    """The law ``name`` of a table, its parameters validated by :func:`parameter_model`, then by the law."""
+    model = parameter_model(name)
+    body = {k: v for k, v in spec.items() if k != "law"}
+    problems: list[tuple[str | None, str]] = []
+    try:
+        values = model.model_validate(body)
+    except ValidationError as exc:
+        problems = [_parameter_problem(name, e) for e in exc.errors(include_url=False)]
+        values = None
+        if all(e["type"] == "extra_forbidden" for e in exc.errors()):  # still run the law's own checks
+            values = model.model_validate({k: v for k, v in body.items() if k in model.model_fields})
+    if values is not None:
+        try:
+            law = LAWS[name](**values.model_dump(exclude_unset=True))
+        except MaterialError as exc:
+            problems.extend(exc.problems)
+    if problems:
+        raise MaterialError(f"{prop} law {name!r}: " + "; ".join(f"{k}: {m}" if k else m for k, m in problems),
+                            problems)
     return law
