@@ -2,7 +2,8 @@
 
 A model file (format reference: ``docs/model-files.md``; examples: the built-in
 models in ``fdmm/models/``) is read with :mod:`tomllib` and validated by one
-schema, the pydantic models of :mod:`fdmm.config.schema`'s modules. Every problem
+schema: the pydantic models of :mod:`fdmm.config.sections`, :mod:`~fdmm.config.layout`,
+:mod:`~fdmm.config.sides` and :mod:`~fdmm.config.model`. Every problem
 is collected and reported together in one :class:`ConfigError`, each line naming
 the key path (``materials.block.viscosity.law``), the bad value and what is
 allowed; unknown keys and names come with the nearest valid spelling. Formulas in

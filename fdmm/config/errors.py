@@ -125,12 +125,12 @@ def _message(err: dict, steps: list[Step], root_keys: tuple[str, ...]) -> tuple[
         return "", f"must be {op} {ctx[name]:g}, got {_show(value, ctx[name])}"
     if kind == "finite_number":
         return "", f"must be finite, got {value!r}"
-    if kind == "union_tag_invalid":
+    if kind in ("union_tag_invalid", "union_tag_not_found"):
+        key = str(ctx.get("discriminator", "")).strip("'")
+        if kind == "union_tag_not_found":
+            return key, "required"
         tags = [t.strip(" '") for t in str(ctx.get("expected_tags", "")).split(",")]
-        return ctx["discriminator"].strip("'"), (f"unknown {ctx['discriminator'].strip(chr(39))} {ctx['tag']!r}"
-                                                 f"{suggestion(ctx['tag'], tags)} (allowed: {', '.join(tags)})")
-    if kind == "union_tag_not_found":
-        return ctx["discriminator"].strip("'"), "required"
+        return key, f"unknown {key} {ctx['tag']!r}{suggestion(ctx['tag'], tags)} (allowed: {', '.join(tags)})"
     if kind == "literal_error":
         return "", f"must be one of {ctx.get('expected')}, got {describe(value)}"
     return "", err["msg"]
@@ -145,7 +145,7 @@ def _join(parts: tuple[str, ...], key: str) -> str:
     return join(parts)
 
 
-def format_errors(exc: ValidationError, root: type[BaseModel], raw: Any) -> list[str]:
+def format_errors(exc: ValidationError, root: type[BaseModel]) -> list[str]:
     """The lines of a :class:`ConfigError` for a pydantic ``ValidationError`` of ``root``.
 
     Parameters
@@ -153,8 +153,6 @@ def format_errors(exc: ValidationError, root: type[BaseModel], raw: Any) -> list
     exc : pydantic.ValidationError
     root : type of pydantic.BaseModel
         The model that was validated (walked to name the keys of each location).
-    raw : object
-        The validated input.
 
     Returns
     -------
@@ -163,7 +161,7 @@ def format_errors(exc: ValidationError, root: type[BaseModel], raw: Any) -> list
     """
     out: list[str] = []
     for err in exc.errors(include_url=False):
-        steps = walk(root, err["loc"], raw)
+        steps = walk(root, err["loc"])
         parts = steps[-1].parts if steps else ()
         if err["type"] == PROBLEMS:
             out.extend(f"{_join(parts, k)}: {m}" if _join(parts, k) else m for k, m in err["ctx"]["items"])

@@ -207,12 +207,8 @@ def _law(prop: str, defaults: tuple[float, float] | None) -> Callable[[Any, Vali
         try:
             return make_law(prop, v)
         except MaterialError as exc:
-            raise _law_problems(exc) from None
+            raise problems([(key or "", msg) for key, msg in exc.problems]) from None
     return check
-
-
-def _law_problems(exc: MaterialError):
-    return problems([(key or "", msg) for key, msg in exc.problems])
 
 
 def law(prop: str, defaults: tuple[float, float] | None = None) -> Any:

@@ -105,7 +105,7 @@ def validate(raw: Any, label: str | None = None) -> ModelConfig:
     try:
         cfg = ModelConfig.model_validate(dict(raw), context=validation_context(raw, label))
     except ValidationError as exc:
-        raise ConfigError(format_errors(exc, ModelConfig, raw), label) from None
+        raise ConfigError(format_errors(exc, ModelConfig), label) from None
     cfg._source = label
     return cfg
 

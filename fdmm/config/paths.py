@@ -132,7 +132,7 @@ def is_table(tp: Any) -> bool:
     return is_model(tp) or bool(union_models(tp)) or typing.get_origin(tp) in (dict, Mapping)
 
 
-def walk(root: type[BaseModel], loc: tuple, raw: Any = None) -> list[Step]:
+def walk(root: type[BaseModel], loc: tuple) -> list[Step]:
     """The steps of a pydantic error location ``loc`` below ``root``.
 
     Parameters
@@ -140,8 +140,6 @@ def walk(root: type[BaseModel], loc: tuple, raw: Any = None) -> list[Step]:
     root : type of pydantic.BaseModel
     loc : tuple of str or int
         As in ``ValidationError.errors()``; ``"[key]"`` items (errors in a dict key) are skipped.
-    raw : object, optional
-        The validated input (unused; kept for callers that pass it).
 
     Returns
     -------

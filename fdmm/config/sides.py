@@ -6,7 +6,7 @@ The kinds, their aliases and the side names are those of :mod:`fdmm.boundary`
 (temperature); prescribed values are numbers or expressions in ``x, y, t``.
 """
 
-from typing import Any, ClassVar, Iterator
+from typing import Any, ClassVar
 
 import numpy as np
 from pydantic import Field, ValidationInfo, field_validator, model_validator
@@ -166,10 +166,6 @@ class _Sides(Section):
 
     def __len__(self) -> int:
         return len(SIDES)
-
-    def sides(self) -> Iterator[str]:
-        """The side names."""
-        return iter(SIDES)
 
 
 class VelocitySides(_Sides):
