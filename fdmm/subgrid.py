@@ -181,7 +181,7 @@ def wall_temperatures(bcs, grid: Grid) -> dict[str, np.ndarray]:
 
     Parameters
     ----------
-    bcs : fdmm.energy.TemperatureBCs
+    bcs : fdmm.boundary.TemperatureBCs
     grid : Grid
 
     Returns

@@ -9,7 +9,7 @@ The kinds, their aliases and the side names are those of :mod:`fdmm.boundary`
 from typing import Any, ClassVar
 
 import numpy as np
-from pydantic import Field, ValidationInfo, field_validator, model_validator
+from pydantic import Field, ValidationInfo, create_model, field_validator, model_validator
 
 from fdmm.boundary import (KINDS, SIDES, SideBC, TemperatureBC, TemperatureBCs, VelocityBCs, accepted_names,
                            normalise_kind)
@@ -168,22 +168,16 @@ class _Sides(Section):
         return len(SIDES)
 
 
-class VelocitySides(_Sides):
-    """``[boundary.velocity]``: one condition per side (default free slip)."""
-
-    left: VelocitySideConfig = Field(VelocitySideConfig(), description="Left side (x = x0).")
-    right: VelocitySideConfig = Field(VelocitySideConfig(), description="Right side (x = x1).")
-    bottom: VelocitySideConfig = Field(VelocitySideConfig(), description="Bottom side (y = y0).")
-    top: VelocitySideConfig = Field(VelocitySideConfig(), description="Top side (y = y1).")
+def _sides_model(name: str, side: type[_Side], doc: str) -> type[_Sides]:
+    """The table of the four sides (:data:`fdmm.boundary.SIDES`, the one naming), each a ``side``."""
+    fields = {s: (side, Field(side(), description=f"The {s} side.")) for s in SIDES}
+    return create_model(name, __base__=_Sides, __doc__=doc, __module__=__name__, **fields)
 
 
-class TemperatureSides(_Sides):
-    """``[boundary.temperature]``: one condition per side (default insulating)."""
-
-    left: TemperatureSideConfig = Field(TemperatureSideConfig(), description="Left side (x = x0).")
-    right: TemperatureSideConfig = Field(TemperatureSideConfig(), description="Right side (x = x1).")
-    bottom: TemperatureSideConfig = Field(TemperatureSideConfig(), description="Bottom side (y = y0).")
-    top: TemperatureSideConfig = Field(TemperatureSideConfig(), description="Top side (y = y1).")
+VelocitySides = _sides_model("VelocitySides", VelocitySideConfig,
+                             "``[boundary.velocity]``: one condition per side (default free slip).")
+TemperatureSides = _sides_model("TemperatureSides", TemperatureSideConfig,
+                                "``[boundary.temperature]``: one condition per side (default insulating).")
 
 
 class BoundaryConfig(Section):
