@@ -13,6 +13,7 @@ from __future__ import annotations
 import copy
 import tomllib
 import typing
+from collections import abc
 from typing import Any, Iterable, Mapping
 
 from fdmm.config.errors import ConfigError, describe, suggestion
@@ -117,19 +118,56 @@ def _index(shapes: Any, key: str) -> int:
     return i
 
 
-def _step_model(node: type, container: dict, parts: list[str], i: int) -> tuple[Any, Any, Any]:
-    """One key below a table of model ``node``: ``(type below, field, container below or None for a leaf)``."""
+def _step(tp: Any, above: Any, container: Any, parts: list[str], i: int) -> tuple[Any, Any, Any, Any]:
+    """``(key, type below, field, table model)`` for ``parts[i]`` below a value of type ``tp``.
+
+    ``above`` is the field ``tp`` came from (its ``keys`` note names what a per-file table holds).
+    """
     key, where = parts[i], ".".join(parts[:i])
-    fields = input_fields(node)
-    if key not in fields and not getattr(node, "OPEN", False):
-        _need(key, fields, where)
-    field = fields.get(key)
-    tp = field.annotation if field is not None else None
-    return tp, field, container
+    node = unwrap(tp)
+    tags = union_models(node)
+    if tags:  # a layout entry: the shape it names
+        shape = container.get("shape") if isinstance(container, dict) else None
+        node = tags.get(shape)
+        _need(key, input_fields(node) if node else ("shape", "material"), f"{where} (shape {shape!r})")
+    if is_model(node):
+        fields = input_fields(node)
+        if key not in fields and not getattr(node, "OPEN", False):
+            _need(key, fields, where)
+        f = fields.get(key)
+        return key, (f.annotation if f is not None else None), f, node
+    origin = typing.get_origin(node)
+    if origin in (dict, abc.Mapping):
+        note = (above.json_schema_extra or {}).get("keys", "") if above is not None else ""
+        _need(key, list(container), f"{where} ({note})" if note else where)
+        return key, typing.get_args(node)[1], None, None
+    if origin is tuple:
+        return _index(container, key), typing.get_args(node)[0], None, None
+    return key, None, None, None
+
+
+def _assign(container: dict, key: Any, value: Any, below: Any, node: Any, path: str) -> None:
+    if is_table(below) and not isinstance(value, (dict, list)) and not getattr(below, "SHORT_FORM", None):
+        raise _OverrideError(f"{path} is a table; give a key inside it, e.g. {path}.<key>=value")
+    if getattr(node, "OPEN", False) and key == "name" and container.get("name") != value:
+        # the further keys of an open table are parameters of what it names: a new name starts afresh
+        for k in [k for k in container if k not in input_fields(node)]:
+            del container[k]
+    container[key] = value
 
 
 def set_path(data: dict, parts: list[str], value: Any) -> None:
-    """Set ``data[parts[0]][parts[1]]... = value`` after checking each key against the schema."""
+    """Set ``data[parts[0]][parts[1]]... = value`` after checking each key against the schema.
+
+    Parameters
+    ----------
+    data : dict
+        A raw model dict, changed in place.
+    parts : list of str
+        The key path, split at the dots.
+    value : object
+        The new value.
+    """
     from fdmm.config.model import ModelConfig
 
     if not parts or not parts[0]:
@@ -139,45 +177,15 @@ def set_path(data: dict, parts: list[str], value: Any) -> None:
     tp: Any = ModelConfig
     container: Any = data
     field = None
-    for i, key in enumerate(parts):
+    for i in range(len(parts)):
         path = ".".join(parts[: i + 1])
-        node = unwrap(tp)
-        origin = typing.get_origin(node)
-        if is_model(node) or union_models(node):
-            if union_models(node):  # a layout entry: the shape it names
-                entry_shape = container.get("shape") if isinstance(container, dict) else None
-                node = union_models(node).get(entry_shape)
-                if node is None:
-                    _need(key, ("shape", "material"), f"{'.'.join(parts[:i])} (shape {entry_shape!r})")
-                    tp, field = None, None
-                else:
-                    where = f"{'.'.join(parts[:i])} (shape {entry_shape!r})"
-                    _need(key, input_fields(node), where)
-                    field = input_fields(node)[key]
-                    tp = field.annotation
-            else:
-                tp, field, _ = _step_model(node, container, parts, i)
-        elif origin in (dict, Mapping, typing.get_origin(Mapping[str, int])):
-            note = (field.json_schema_extra or {}).get("keys", "") if field is not None else ""
-            _need(key, list(container), f"{'.'.join(parts[:i])}{f' ({note})' if note else ''}")
-            tp, field = typing.get_args(node)[1], None
-        elif origin is tuple:
-            key = _index(container, key)
-            tp, field = typing.get_args(node)[0], None
+        key, tp, field, node = _step(tp, field, container, parts, i)
         if field is not None and any(isinstance(m, LawDoc) for m in field.metadata) and i + 1 < len(parts):
             return _law_path(container, key, parts[i + 1:], path, value)
         below = unwrap(tp)
-        table = is_table(below)
         if i + 1 == len(parts):
-            if table and not isinstance(value, (dict, list)) and not getattr(below, "SHORT_FORM", None):
-                raise _OverrideError(f"{path} is a table; give a key inside it, e.g. {path}.<key>=value")
-            if getattr(node, "OPEN", False) and key == "name" and container.get("name") != value:
-                # the further keys of an open table are parameters of what it names: a new name starts afresh
-                for k in [k for k in container if k not in input_fields(node)]:
-                    del container[k]
-            container[key] = value
-            return
-        if not table:
+            return _assign(container, key, value, below, node, path)
+        if not is_table(below):
             raise _OverrideError(f"{path} takes a value, not sub-keys ({'.'.join(parts[i + 1:])!r})")
         if typing.get_origin(below) is tuple:
             container = container.get(key) if isinstance(container, dict) else None
