@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from fdmm.boundary import BoundaryConditionError, SideBC, VelocityBCs
+from fdmm.boundary import BoundaryConditionError, SideBC, TemperatureBCs, VelocityBCs
 from fdmm.cli import main
 from fdmm.grid import Grid, GridError
 from fdmm.stokes import StokesInputError, StokesSolver
@@ -54,6 +54,9 @@ def test_unknown_boundary_condition_lists_allowed():
         VelocityBCs.from_mapping({"front": "free_slip"})
     with pytest.raises(BoundaryConditionError, match="vx must be a number"):
         SideBC("velocity", "fast", 0.0)
+    # temperature conditions live in the same module and fail the same way
+    with pytest.raises(BoundaryConditionError, match="fixed, insulating, flux"):
+        TemperatureBCs(left="hot")
 
 
 def test_bad_pressure_option():
