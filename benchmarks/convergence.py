@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from fdmm.verification.cases import observed_orders, run_case
+from fdmm.verification.fd import observed_orders, run_case
 
 CASES = [("solcx", {}), ("solkz", {}), ("solvi", {"radius": 0.2}), ("solvi", {"radius": 0.5})]
 

@@ -36,7 +36,8 @@ import numpy as np
 
 from fdmm import interpolators
 from fdmm.interpolators.base import EmptySupportError
-from fdmm.verification.cases import get_case, marker_materials, observed_orders, run_case
+from fdmm.verification.cases import get as get_case
+from fdmm.verification.fd import marker_materials, observed_orders, run_case
 
 DEFAULT_CASES = ["solkz", "solcx", "solvi-0.2", "solvi-0.5"]
 FIELDS = ("vx", "vy", "p")

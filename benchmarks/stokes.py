@@ -21,7 +21,8 @@ import numpy as np
 
 from fdmm import linalg
 from fdmm.stokes import StokesAssembler
-from fdmm.verification.cases import get_case, grid_materials
+from fdmm.verification.cases import get as get_case
+from fdmm.verification.fd import grid_materials
 
 
 def best_of(fn, repeat):

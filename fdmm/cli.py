@@ -1,8 +1,8 @@
 """The ``fdmm`` command line.
 
 ``fdmm verify [CASE ...]``
-    Solve the analytic benchmarks (SolCx, SolKz, SolVI), print the error table and
-    write a velocity/pressure figure per case.
+    Solve the registered verification cases (SolCx, SolKz, SolVI, ...), print the error
+    table and write a velocity/pressure figure per case.
 ``fdmm run [MODEL]``
     Run a time-dependent model file (default: the built-in falling block).
 ``fdmm interpolators [--json]``
@@ -18,7 +18,6 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
 
 
 class CLIError(Exception):
@@ -47,39 +46,43 @@ def _format_table(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def _cmd_verify(args: argparse.Namespace) -> int:
-    from fdmm.verification import cases as vc
+def _verify_figure(args: argparse.Namespace, case, result: dict, sol, params: dict) -> str:
+    """Write the velocity / pressure figure of one ``fdmm verify`` run; returns its path."""
+    from fdmm.verification.fd import exact_on_grid
+    from fdmm.verification.plots import plot_verification
 
-    names = args.case or list(vc.CASES)
+    exact = exact_on_grid(case, sol.grid, case.params(**params))
+    exact["p"] = exact["p"] - exact["p"].mean()
+    e = result["errors"]
+    how = (f"{result['interpolator']}, {result['markers_per_cell']} markers per cell" if result["interpolator"]
+           else f"grid-defined ({result['sampling']})")
+    caption = (f"{case.name} ({case.description}), {sol.grid.nx} x {sol.grid.ny} nodes, {how}; "
+               f"L1 errors vx {e['vx']['L1']:.2e}, vy {e['vy']['L1']:.2e}, p {e['p']['L1']:.2e}")
+    out = Path(args.out) / f"verify_{case.name}.png"
+    plot_verification(out, case.name, sol.grid, sol, exact, caption)
+    return str(out)
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from fdmm.verification import cases
+    from fdmm.verification.fd import run_case
+
+    names = args.case or cases.available()
     for n in names:
-        vc.get_case(n)  # unknown names fail before any work
+        cases.get(n)  # unknown names fail before any work
     results = []
     for name in names:
-        case = vc.get_case(name)
-        params = {"radius": args.radius} if case.name == "solvi" else {}
-        if args.radius is not None and case.name != "solvi" and args.case:
-            raise CLIError(f"--radius applies to solvi only, not {case.name}")
-        result, sol = vc.run_case(case.name, args.nx, args.ny, backend=args.backend, sampling=args.sampling,
-                                  interpolator=args.interpolator, markers_per_cell=args.markers_per_cell,
-                                  seed=args.seed, layout=args.layout, averaging=args.averaging, **params)
+        case = cases.get(name)
+        takes_radius = "radius" in case.defaults
+        params = {"radius": args.radius} if takes_radius else {}
+        if args.radius is not None and not takes_radius and args.case:
+            raise CLIError(f"--radius applies to {_with_param('radius')} only, not {case.name}")
+        result, sol = run_case(case.name, args.nx, args.ny, backend=args.backend, sampling=args.sampling,
+                               interpolator=args.interpolator, markers_per_cell=args.markers_per_cell,
+                               seed=args.seed, layout=args.layout, averaging=args.averaging, **params)
         results.append(result)
         if not args.no_figures and not args.json:
-            from fdmm.plotting import plot_verification
-
-            p = case.params(**params)
-            exact = {}
-            for fname, loc in (("vx", "vx"), ("vy", "vy"), ("p", "centres")):
-                X, Y = sol.grid.coords(loc)
-                exact[fname] = np.asarray(case.exact(X, Y, **p)[fname], dtype=float)
-            exact["p"] = exact["p"] - exact["p"].mean()
-            e = result["errors"]
-            how = (f"{result['interpolator']}, {result['markers_per_cell']} markers per cell" if result["interpolator"]
-                   else f"grid-defined ({result['sampling']})")
-            caption = (f"{case.name} ({case.description}), {sol.grid.nx} x {sol.grid.ny} nodes, {how}; "
-                       f"L1 errors vx {e['vx']['L1']:.2e}, vy {e['vy']['L1']:.2e}, p {e['p']['L1']:.2e}")
-            out = Path(args.out) / f"verify_{case.name}.png"
-            plot_verification(out, case.name, sol.grid, sol, exact, caption)
-            result["figure"] = str(out)
+            result["figure"] = _verify_figure(args, case, result, sol, params)
     if args.json:
         print(json.dumps(results[0] if len(results) == 1 and args.case else results, indent=2))
     else:
@@ -88,6 +91,13 @@ def _cmd_verify(args: argparse.Namespace) -> int:
             if "figure" in r:
                 print(f"figure: {r['figure']}")
     return 0
+
+
+def _with_param(param: str) -> str:
+    """The registered cases that take parameter ``param``, comma-separated."""
+    from fdmm.verification import cases
+
+    return ", ".join(n for n in cases.available() if param in cases.get(n).defaults)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -133,9 +143,11 @@ def _cmd_crosscheck(args: argparse.Namespace) -> int:
     ok, reason = fe.available(args.fe)
     if not ok:
         raise CLIError(f"finite-element backend {args.fe!r} is not available: {reason}")
+    from fdmm.verification import cases
+
     params = {"radius": args.radius} if args.radius is not None else {}
-    if args.radius is not None and args.case != "solvi":
-        raise CLIError(f"--radius applies to solvi only, not {args.case}")
+    if args.radius is not None and "radius" not in cases.get(args.case).defaults:
+        raise CLIError(f"--radius applies to {_with_param('radius')} only, not {args.case}")
     r = crosscheck(args.case, args.fe, args.nx, args.ne, None if not args.non_conforming else False, **params)
     if args.json:
         print(json.dumps(r, indent=2))
@@ -166,9 +178,11 @@ def _cmd_interpolators(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     import time
 
-    from fdmm.verification import report as vr
-    from fdmm.verification.report_figures import make_figures
-    from fdmm.verification.report_html import write_index
+    from fdmm.verification.report import config as vr
+    from fdmm.verification.report.compute import compute
+    from fdmm.verification.report.figures import make_figures
+    from fdmm.verification.report.render import write_index
+    from fdmm.verification.report.storage import write_data
 
     overrides = {}
     if args.resolutions:
@@ -187,11 +201,11 @@ def _cmd_report(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     print(f"fdmm report ({cfg.label}): resolutions {', '.join(map(str, cfg.resolutions))}; output in {out}/",
           flush=True)
-    data = vr.compute(cfg, progress=lambda msg: print(msg, flush=True))
+    data = compute(cfg, progress=lambda msg: print(msg, flush=True))
     figures = make_figures(data, out)
     data.numbers["timings"]["report (total)"] = time.perf_counter() - t0
     html_path, md_path = write_index(data, figures, out)
-    vr.write_data(data, out)
+    write_data(data, out)
     failures = data.failures
     print(f"wrote {html_path} and {md_path} ({len(figures)} figures, data in {out / 'data'}/) "
           f"in {time.perf_counter() - t0:.1f} s; {len(failures)} failure(s)")
@@ -200,19 +214,17 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 1 if failures else 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``fdmm`` command."""
-    parser = argparse.ArgumentParser(prog="fdmm", description="Hybrid finite-difference / meshless-marker "
-                                     "geodynamic modelling")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+def _add_verify(sub) -> None:
+    from fdmm.verification import cases
 
     v = sub.add_parser("verify", help="solve the analytic benchmarks and report errors",
-                       description="Solve SolCx, SolKz and SolVI on the staggered grid and compare with the "
-                       "analytic solutions (errors at each variable's own staggered points).")
-    v.add_argument("case", nargs="*", help="solcx, solkz or solvi (default: all)")
+                       description="Solve the registered verification cases on the staggered grid and compare "
+                       "with their analytic solutions (errors at each variable's own staggered points).")
+    v.add_argument("case", nargs="*", help=f"{', '.join(cases.available())} (default: all)")
     v.add_argument("--nx", type=_positive_int, default=101, help="basic nodes in x (default 101)")
     v.add_argument("--ny", type=_positive_int, default=None, help="basic nodes in y (default: nx)")
-    v.add_argument("--radius", type=float, default=None, help="SolVI inclusion radius (default 0.2)")
+    v.add_argument("--radius", type=float, default=None,
+                   help=f"inclusion radius of the cases that have one ({_with_param('radius')})")
     v.add_argument("--sampling", default="harmonic", choices=["harmonic", "arithmetic", "geometric", "point"],
                    help="how viscosity is put on the grid: control-volume mean (default harmonic) or point values")
     v.add_argument("--interpolator", default=None,
@@ -230,6 +242,8 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--no-figures", action="store_true", help="do not write figures")
     v.set_defaults(func=_cmd_verify)
 
+
+def _add_run(sub) -> None:
     r = sub.add_parser("run", help="run a time-dependent model from a model file",
                        description="Run a model file (default: the built-in falling block). Outputs: ParaView "
                        "files, PNG snapshots, diagnostics.csv and checkpoints in --out.")
@@ -245,18 +259,27 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--list", action="store_true", help="list the built-in models and exit")
     r.set_defaults(func=_cmd_run)
 
+
+def _add_crosscheck(sub) -> None:
+    from fdmm.verification import cases, fe
+
     c = sub.add_parser("crosscheck", help="compare FD with an independent finite-element solution",
                        description="Solve a benchmark with the FD solver and with a Q2P-1 finite-element solver "
                        "(scikit-fem, or DOLFINx through Debian's system Python) and report both against the "
                        "analytic solution and against each other at the FD points.")
-    c.add_argument("case", choices=["solcx", "solkz", "solvi"])
-    c.add_argument("--fe", choices=["skfem", "fenicsx"], default="skfem")
+    c.add_argument("case", choices=[n for n in cases.available() if cases.get(n).fe is not None])
+    c.add_argument("--fe", choices=list(fe.BACKENDS), default="skfem")
     c.add_argument("--nx", type=_positive_int, default=101, help="FD basic nodes per side (default 101)")
     c.add_argument("--ne", type=int, default=None, help="FE cells per side (default (nx - 1) / 2)")
-    c.add_argument("--radius", type=float, default=None, help="SolVI inclusion radius")
+    c.add_argument("--radius", type=float, default=None, help="inclusion radius (SolVI)")
     c.add_argument("--non-conforming", action="store_true", help="do not fit the FE mesh to the interface")
     c.add_argument("--json", action="store_true")
     c.set_defaults(func=_cmd_crosscheck)
+
+
+def _add_report(sub) -> None:
+    from fdmm.verification import fe
+    from fdmm.verification.report.config import case_variants
 
     rp = sub.add_parser("report", help="run the verification matrix and write an HTML/Markdown report",
                         description="Run every verification case x interpolator x resolution (and the "
@@ -273,16 +296,33 @@ def build_parser() -> argparse.ArgumentParser:
                     help="marker schemes, NAME or NAME:key=value[,key=value] (default: every registered "
                     "scheme; --quick: mic sph-cubic mls)")
     rp.add_argument("--cases", nargs="+", default=None, metavar="CASE",
-                    help="case variants or registry names (default: all, e.g. solcx solkz solvi-R0.2 solvi-R0.5)")
+                    help=f"case variants or registry names (default: all: {' '.join(v.key for v in case_variants())})")
     rp.add_argument("--markers-per-cell", type=int, default=None,
                     help="markers per cell (default 25, about 1 million at 201 nodes; --quick: 9)")
-    rp.add_argument("--fe", nargs="+", default=None, choices=["skfem", "fenicsx", "none"],
+    rp.add_argument("--fe", nargs="+", default=None, choices=[*fe.BACKENDS, "none"],
                     help="finite-element backends (default: skfem fenicsx, each where available; none: skip FE)")
     rp.set_defaults(func=_cmd_report)
 
+
+def _add_interpolators(sub) -> None:
     i = sub.add_parser("interpolators", help="list the marker <-> grid interpolation schemes")
     i.add_argument("--json", action="store_true", help="name, description and default parameters as JSON")
     i.set_defaults(func=_cmd_interpolators)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``fdmm`` command.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        One sub-command parser per command; case choices come from the case registry.
+    """
+    parser = argparse.ArgumentParser(prog="fdmm", description="Hybrid finite-difference / meshless-marker "
+                                     "geodynamic modelling")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for add in (_add_verify, _add_run, _add_crosscheck, _add_report, _add_interpolators):
+        add(sub)
     return parser
 
 

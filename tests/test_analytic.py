@@ -14,9 +14,17 @@ import importlib
 import numpy as np
 import pytest
 
-import fdmm.verification.analytic as va
+from fdmm.verification.analytic import solcx as solcx_mod
+from fdmm.verification.analytic import solkz as solkz_mod
+from fdmm.verification.analytic import solvi as solvi_mod
 
-solcx, solkz, solvi = va.solcx, va.solkz, va.solvi
+solcx, solkz, solvi = solcx_mod.solcx, solkz_mod.solkz, solvi_mod.solvi
+MODULES = {"solcx": solcx_mod, "solkz": solkz_mod, "solvi": solvi_mod}
+
+
+def _mod(sol):
+    """The analytic module of a solution function."""
+    return MODULES[sol.__name__]
 
 CASES = {
     "solcx": (solcx, {}),
@@ -61,7 +69,7 @@ def interior_points(name, kw, n=150, seed=1):
     """Random points inside the domain, at least 0.05 away from walls and interfaces."""
     rng = np.random.default_rng(seed)
     sol = CASES[name][0]
-    x0, x1, y0, y1 = sol.DOMAIN
+    x0, x1, y0, y1 = _mod(sol).DOMAIN
     x = rng.uniform(x0 + 0.05, x1 - 0.05, 4 * n)
     y = rng.uniform(y0 + 0.05, y1 - 0.05, 4 * n)
     if sol is solcx:
@@ -86,7 +94,7 @@ def force_scale(sol, kw):
 # ----------------------------------------------------------------------------- API
 @pytest.mark.parametrize("sol", [solcx, solkz, solvi])
 def test_api_shapes_and_keys(sol):
-    x0, x1, y0, y1 = sol.DOMAIN
+    x0, x1, y0, y1 = _mod(sol).DOMAIN
     x = np.linspace(x0, x1, 7)[None, :] * np.ones((5, 1))
     y = np.linspace(y0, y1, 5)[:, None] * np.ones((1, 7))
     out = sol(x, y)
@@ -97,37 +105,35 @@ def test_api_shapes_and_keys(sol):
     assert sol(x[0], y[:, :1])["vx"].shape == (5, 7)
     assert sol(0.5 * (x0 + x1) + 0.1, 0.5 * (y0 + y1) + 0.2)["p"].shape == ()
     # the material functions agree with the returned fields
-    np.testing.assert_array_equal(sol.viscosity(x, y), out["eta"])
-    np.testing.assert_array_equal(sol.density(x, y), out["rho"])
+    np.testing.assert_array_equal(_mod(sol).viscosity(x, y), out["eta"])
+    np.testing.assert_array_equal(_mod(sol).density(x, y), out["rho"])
 
 
 def test_submodules_importable():
     for name in ("solcx", "solkz", "solvi"):
         mod = importlib.import_module(f"fdmm.verification.analytic.{name}")
-        assert va.MODULES[name] is mod
-        assert mod.DOMAIN == getattr(va, name).DOMAIN
-        assert callable(mod.viscosity) and callable(mod.density)
-        assert getattr(mod, name) is getattr(va, name)
-    assert solcx.DOMAIN == (0.0, 1.0, 0.0, 1.0)
-    assert solkz.DOMAIN == (0.0, 1.0, 0.0, 1.0)
-    assert solvi.DOMAIN == (-1.0, 1.0, -1.0, 1.0)
+        assert MODULES[name] is mod  # the package no longer shadows its modules with functions
+        assert callable(mod.viscosity) and callable(mod.density) and callable(getattr(mod, name))
+    assert solcx_mod.DOMAIN == (0.0, 1.0, 0.0, 1.0)
+    assert solkz_mod.DOMAIN == (0.0, 1.0, 0.0, 1.0)
+    assert solvi_mod.DOMAIN == (-1.0, 1.0, -1.0, 1.0)
 
 
 def test_material_fields():
     # SolCx: the step, with x == xc in the left region
     xs = [0.0, 0.5, np.nextafter(0.5, 1), 1.0]
-    np.testing.assert_array_equal(solcx.viscosity(xs, 0.3), [1, 1, 1e6, 1e6])
-    np.testing.assert_array_equal(solcx.viscosity(0.3, 0.1, eta_b=10.0, xc=0.25), 10.0)
+    np.testing.assert_array_equal(solcx_mod.viscosity(xs, 0.3), [1, 1, 1e6, 1e6])
+    np.testing.assert_array_equal(solcx_mod.viscosity(0.3, 0.1, eta_b=10.0, xc=0.25), 10.0)
     x, y = np.meshgrid(np.linspace(0, 1, 9), np.linspace(0, 1, 9))
-    np.testing.assert_allclose(solcx.density(x, y), -np.sin(np.pi * y) * np.cos(np.pi * x))
+    np.testing.assert_allclose(solcx_mod.density(x, y), -np.sin(np.pi * y) * np.cos(np.pi * x))
     # SolKz
-    np.testing.assert_allclose(solkz.viscosity(0.2, [0.0, 1.0]), [1.0, 1e6], rtol=1e-12)
-    np.testing.assert_allclose(solkz.density(x, y), -np.sin(2 * y) * np.cos(3 * np.pi * x))
+    np.testing.assert_allclose(solkz_mod.viscosity(0.2, [0.0, 1.0]), [1.0, 1e6], rtol=1e-12)
+    np.testing.assert_allclose(solkz_mod.density(x, y), -np.sin(2 * y) * np.cos(3 * np.pi * x))
     # SolVI: closed disc
-    eta = solvi.viscosity([0.0, 0.2, np.nextafter(0.2, 1), 0.9], 0.0)
+    eta = solvi_mod.viscosity([0.0, 0.2, np.nextafter(0.2, 1), 0.9], 0.0)
     np.testing.assert_array_equal(eta, [1e3, 1e3, 1.0, 1.0])
-    np.testing.assert_array_equal(solvi.viscosity(0.3, 0.3, radius=0.5), 1e3)
-    assert not np.any(solvi.density(x, y))
+    np.testing.assert_array_equal(solvi_mod.viscosity(0.3, 0.3, radius=0.5), 1e3)
+    assert not np.any(solvi_mod.density(x, y))
 
 
 # ----------------------------------------------------------------------------- PDE residual
@@ -358,7 +364,7 @@ def test_solkz_particular_solution_matches_underworld_coefficients():
     ``Re a`` must agree. The homogeneous part is then fixed by the same boundary
     conditions (uniqueness), so this pins force sign, viscosity orientation and axes.
     """
-    mod = va.MODULES["solkz"]
+    mod = solkz_mod
     _, _, _, _, a = mod._coefficients(mod.B_DEFAULT)
     np.testing.assert_allclose(a.imag, -7.100569227635778e-04, rtol=1e-12)
     np.testing.assert_allclose(a.real, 3.4338102927357556e-03, rtol=1e-12)

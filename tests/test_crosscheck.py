@@ -51,7 +51,7 @@ def test_conforming_fe_at_32_beats_fd_at_101_on_solcx(backend):
     ok, reason = fe.available(backend)
     if not ok:
         pytest.skip(reason)
-    from fdmm.verification.cases import run_case
+    from fdmm.verification.fd import run_case
 
     r = fe.solve(backend, "solcx", 32, conforming=True)
     point = run_case("solcx", 101, sampling="point")[0]["errors"]

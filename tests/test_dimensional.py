@@ -11,7 +11,8 @@ import pytest
 
 from fdmm.grid import Grid
 from fdmm.stokes import StokesSolver
-from fdmm.verification.cases import get_case, grid_materials, measure_errors
+from fdmm.verification.cases import get as get_case
+from fdmm.verification.fd import grid_materials, measure_errors
 
 L, ETA0, RHO0, G = 500e3, 1e21, 100.0, 9.81
 

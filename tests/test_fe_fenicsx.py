@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from fdmm.verification.fe import fenicsx_runner as fr
-from fdmm.verification.fe.meshes import fitted_slope, get_case
+from fdmm.verification.cases import get as get_case
+from fdmm.verification.fe.meshes import fitted_slope
 from fdmm.verification.fe.skfem_q2p1 import solve as skfem_solve
 
 OK, REASON = fr.available()

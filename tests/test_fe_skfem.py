@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from fdmm.verification.fe.meshes import (case_mesh, fitted_slope, get_case, quadrature_errors,
-                                    solvi_fitted_mesh, structured_mesh)
+from fdmm.verification.cases import get as get_case
+from fdmm.verification.fe.meshes import case_mesh, fitted_slope, quadrature_errors, solvi_fitted_mesh, structured_mesh
 from fdmm.verification.fe.skfem_q2p1 import solve
 
 NS = (8, 16, 32)
@@ -130,7 +130,7 @@ def test_meshes_and_case_table():
     m = structured_mesh((0, 2, 0, 1), 4, 2)
     assert m.ncells == 8 and m.nodes.shape == (9 * 5, 2)
     assert np.allclose(m.nodes[m.cells[5, 4]], [0.75, 0.75])
-    with pytest.raises(ValueError, match="unknown case"):
+    with pytest.raises(ValueError, match="unknown verification case"):
         get_case("solxx")
     with pytest.raises(ValueError, match="unknown parameter"):
         solve("solkz", 4, eta_b=3.0)

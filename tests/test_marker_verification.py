@@ -13,7 +13,8 @@ import pytest
 
 from fdmm import interpolators
 from fdmm.cli import main
-from fdmm.verification.cases import get_case, marker_materials, observed_orders, run_case
+from fdmm.verification.cases import get as get_case
+from fdmm.verification.fd import marker_materials, observed_orders, run_case
 
 #: Every registered scheme (a new plugin is picked up automatically) plus MIC's 1-cell stencil.
 SCHEMES = [(name, None) for name in interpolators.available()] + [("mic", {"stencil": "1-cell"})]

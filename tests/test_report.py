@@ -20,9 +20,13 @@ from html.parser import HTMLParser
 import numpy as np
 import pytest
 
-from fdmm.verification import report as vr
-from fdmm.verification.cases import CASES
-from fdmm.verification.report_html import Num, Table, build_blocks, check_finite, render_html, render_markdown
+from fdmm.verification import cases
+from fdmm.verification.report import config as vr
+from fdmm.verification.report.compute import compute
+from fdmm.verification.report.document import Num, Table, build_blocks
+from fdmm.verification.report.render import check_finite, render_html, render_markdown
+from fdmm.verification.report.storage import write_data
+from fdmm.verification.report.timedep import run_thermal, thermal
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 QUICK_LIMIT_S = 300.0  # the brief: --quick finishes within 5 minutes on two cores
@@ -146,7 +150,7 @@ def test_html_opens_offline(quick_report, index):
 
 def test_every_registry_case_appears(numbers, index):
     reported = {c["case"] for c in numbers["cases"]}
-    assert reported == set(CASES)
+    assert reported == set(cases.available())
     labels = [v.label for v in vr.case_variants()]
     assert [c["label"] for c in numbers["cases"]] == labels
     for label in labels:
@@ -210,8 +214,9 @@ def test_falling_block_and_thermal_sections(numbers):
 # ----------------------------------------------------------------------------- pieces
 def test_case_variants_iterate_the_registry():
     variants = vr.case_variants()
-    assert [v.case for v in variants if not v.params] == [n for n in CASES if n not in vr.CASE_VARIANTS]
-    assert {v.case for v in variants} == set(CASES)
+    assert [v.case for v in variants if not v.params] == [n for n in cases.available()
+                                                          if cases.get(n).variants == ({},)]
+    assert {v.case for v in variants} == set(cases.available())
     assert len({v.key for v in variants}) == len(variants)
     assert [v.key for v in vr.case_variants(["solvi"])] == ["solvi-R0.2", "solvi-R0.5"]
     with pytest.raises(ValueError, match="allowed"):
@@ -244,7 +249,7 @@ def test_a_failed_computation_is_recorded_and_shown(tmp_path):
     cfg = vr.ReportConfig.quick(resolutions=(11, 21), interpolators=("mic", "no-such-scheme"), cases=("solkz",),
                                 fe_backends=("skfem",), fe_resolutions=(4, 8), map_points=10, profile_points=11,
                                 falling_block_sizes=(), thermal_steps=0)
-    data = vr.compute(cfg)
+    data = compute(cfg)
     assert [f["what"] for f in data.failures] == ["interpolator no-such-scheme"]
     assert {r["label"] for r in data.numbers["cases"][0]["fd"]} == {"grid-defined (harmonic)",
                                                                      "grid-defined (point)", "mic"}
@@ -252,7 +257,7 @@ def test_a_failed_computation_is_recorded_and_shown(tmp_path):
     assert not check_finite(blocks)
     html = render_html(blocks)
     assert "no-such-scheme" in html.split('id="failures"')[1]
-    files = vr.write_data(data, tmp_path)
+    files = write_data(data, tmp_path)
     assert all(p.is_file() for p in files)
     assert json.loads((tmp_path / "data" / "report.json").read_text())["failures"][0]["part"] == "setup"
 
@@ -269,7 +274,7 @@ def test_thermal_steps_on_a_model_dict():
     raw["materials"]["block"]["temperature"] = 1000.0
     raw["boundary"]["temperature"] = {"top": {"kind": "fixed", "value": 1000.0},
                                       "bottom": {"kind": "fixed", "value": 1500.0}}
-    numbers, arrays = vr.run_thermal(raw, steps=2, max_nodes=15)
+    numbers, arrays = run_thermal(raw, steps=2, max_nodes=15)
     assert numbers["steps"] == 2 and numbers["nx"] == 15 and len(numbers["rows"]) == 2
     assert arrays["T"].shape == (14, 14) and np.all(np.isfinite(arrays["T"]))
     assert arrays["T0"].min() >= 1000.0 - 1e-9
@@ -277,7 +282,7 @@ def test_thermal_steps_on_a_model_dict():
 
 def test_thermal_absent_is_a_note_not_a_failure(monkeypatch):
     monkeypatch.setattr(vr, "THERMAL_MODELS", ("no-such-thermal-model",))
-    rec = vr._Recorder(None)
-    out, arrays = vr._thermal(vr.ReportConfig.quick(), rec)
+    rec = vr.Recorder(None)
+    out, arrays = thermal(vr.ReportConfig.quick(), rec)
     assert out["models"] == [] and "no thermal model shipped" in out["skipped"]
     assert rec.failures == [] and arrays == {}

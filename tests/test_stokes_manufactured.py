@@ -12,7 +12,7 @@ import pytest
 from fdmm.boundary import SideBC, VelocityBCs
 from fdmm.grid import Grid
 from fdmm.stokes import StokesAssembler, StokesSolver
-from fdmm.verification.cases import error_norms
+from fdmm.verification.fd import error_norms
 from fdmm.verification.manufactured import stream_function_solution
 
 PI = np.pi

@@ -8,7 +8,7 @@ SolVI velocity 0.8 / pressure 0.5) is higher than measured-minus-margin it is ke
 
 import pytest
 
-from fdmm.verification.cases import observed_orders, run_case
+from fdmm.verification.fd import observed_orders, run_case
 
 # (case, params, sampling, resolutions, {field: minimum order})
 ORDERS = [

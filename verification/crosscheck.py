@@ -1,6 +1,6 @@
 """FD vs FE vs analytic: the cross-check behind ``fdmm crosscheck``.
 
-The finite-difference solution (grid-defined properties, :func:`verification.cases.run_case`)
+The finite-difference solution (grid-defined properties, :func:`verification.fd.run_case`)
 and a Q2P-1 finite-element solution (:mod:`verification.fe`) of the same case are both
 compared with the analytic solution, and with each other at the FD points (each
 variable at its own staggered points; pressures at zero mean over the cell centres).
@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from fdmm.verification import fe
-from fdmm.verification.cases import error_norms, get_case, run_case
+from fdmm.verification.cases import get
+from fdmm.verification.fd import error_norms, run_case
 
 
 def crosscheck(case: str, fe_backend: str = "skfem", nx: int = 101, ne: int | None = None,
@@ -20,16 +21,17 @@ def crosscheck(case: str, fe_backend: str = "skfem", nx: int = 101, ne: int | No
 
     Parameters
     ----------
-    case : {"solcx", "solkz", "solvi"}
+    case : str
+        A registered case with an FE problem (:attr:`verification.cases.Case.fe`).
     fe_backend : {"skfem", "fenicsx"}
     nx : int
         FD basic nodes per side.
     ne : int, optional
         FE cells per side; default ``(nx - 1) // 2`` (the same number of velocity nodes).
     conforming : bool, optional
-        FE mesh fitted to the viscosity interface (default: yes for SolCx and SolVI).
+        FE mesh fitted to the viscosity interface (default: yes where the case has one, e.g. SolCx and SolVI).
     sampling : str
-        FD viscosity sampling (:func:`verification.cases.grid_materials`).
+        FD viscosity sampling (:func:`verification.fd.grid_materials`).
     **params
         Case parameters (e.g. ``radius``).
 
@@ -41,14 +43,15 @@ def crosscheck(case: str, fe_backend: str = "skfem", nx: int = 101, ne: int | No
         ``fdmm verify``), ``fd_errors`` the FD ones, ``fd_vs_fe`` the norms of the difference
         at the FD points.
     """
-    c = get_case(case)
+    c = get(case)
     p = c.params(**params)
     if ne is None:
         ne = max((nx - 1) // 2, 2)
+    fitted = c.fe is not None and c.fe.conforming_mesh is not None
     if conforming is None:
-        conforming = c.name in ("solcx", "solvi")
-    if conforming and c.name == "solcx" and ne % 2:
-        ne += 1  # the step at x = 0.5 must be a mesh line
+        conforming = fitted
+    if conforming and fitted and c.fe.even_cells and ne % 2:
+        ne += 1  # e.g. SolCx: the step at x = 0.5 must be a mesh line
     fd, sol = run_case(c.name, nx, sampling=sampling, **p)
     g = sol.grid
     locs = {"vx": "vx", "vy": "vy", "p": "centres"}

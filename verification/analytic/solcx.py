@@ -235,9 +235,3 @@ def solcx(x, y, eta_a=1.0, eta_b=1e6, xc=0.5):
         "rho": density(x, y),
     }
 
-
-# ``verification.analytic.solcx`` is this function (the package re-exports it), so
-# the module-level material description is reachable from it as well.
-solcx.DOMAIN = DOMAIN
-solcx.viscosity = viscosity
-solcx.density = density

@@ -200,9 +200,3 @@ def solkz(x, y, B=B_DEFAULT):
         "rho": density(x, y),
     }
 
-
-# ``verification.analytic.solkz`` is this function (the package re-exports it), so
-# the module-level material description is reachable from it as well.
-solkz.DOMAIN = DOMAIN
-solkz.viscosity = viscosity
-solkz.density = density

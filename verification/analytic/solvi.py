@@ -172,9 +172,3 @@ def solvi(x, y, radius=0.2, eta_matrix=1.0, eta_inclusion=1e3, strain_rate=-1.0)
         "rho": np.zeros(x.shape),
     }
 
-
-# ``verification.analytic.solvi`` is this function (the package re-exports it), so
-# the module-level material description is reachable from it as well.
-solvi.DOMAIN = DOMAIN
-solvi.viscosity = viscosity
-solvi.density = density

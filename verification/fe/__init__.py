@@ -15,9 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .meshes import CASES, fitted_slope, get_case
-
-__all__ = ["BACKENDS", "CASES", "available", "fitted_slope", "get_case", "solve"]
+__all__ = ["BACKENDS", "available", "solve"]
 
 #: Names accepted by :func:`solve`.
 BACKENDS = ("skfem", "fenicsx")
@@ -55,7 +53,7 @@ def solve(backend: str, case: str, n: int, conforming: bool = False, points=None
     backend : {"skfem", "fenicsx"}
         Which implementation.
     case : str
-        ``"solcx"``, ``"solkz"`` or ``"solvi"``.
+        A registered case (:func:`verification.cases.available`).
     n : int
         Cells per side (see :func:`verification.fe.skfem_q2p1.solve`).
     conforming : bool, optional

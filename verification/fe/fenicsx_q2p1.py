@@ -1,15 +1,18 @@
 #!/usr/bin/python3
 """Q2P-1 (Q2 x DPC1) Stokes solver on DOLFINx 0.5, run by Debian's system Python.
 
-This script is deliberately self-contained: it runs under ``/usr/bin/python3`` with
-Debian 12's ``python3-dolfinx-real`` (DOLFINx 0.5, numpy 1.24) and therefore cannot
-import the project's virtualenv (numpy 2). The fdmm side
+This script runs under ``/usr/bin/python3`` with Debian 12's ``python3-dolfinx-real``
+(DOLFINx 0.5, numpy 1.24) and therefore cannot import the project's virtualenv
+(numpy 2). Of fdmm it imports only the case's module, the case registry and the
+analytic solution (numpy only, :func:`load_case`). The fdmm side
 (:mod:`verification.fe.fenicsx_runner`) talks to it through plain files:
 
 Input (``INPUT.json``)::
 
     {"case": "solkz", "params": {...}, "n": 16, "conforming": false,
-     "domain": [x0, x1, y0, y1], "boundary": "free_slip" | "dirichlet",
+     "domain": [x0, x1, y0, y1], "boundary": "free_slip" | "exact_velocity",
+     "case_module": "fdmm.verification.cases.solkz",
+     "packages": {"fdmm": ".../fdmm", "fdmm.verification": ".../verification"},
      "quad_degree": 6, "error_degree": 10,
      "mesh_npz": null | "mesh.npz",      # nodes (N, 2), cells (M, 9) lattice order
      "bc_npz": null | "bc.npz",          # points (K, 2), vx (K,), vy (K,)
@@ -37,9 +40,10 @@ domain mean afterwards. Direct solve with MUMPS through PETSc. Runs in parallel
 under ``mpirun -n N``: quadrature data and point values are gathered on rank 0,
 which alone writes the outputs.
 
-The material definitions below mirror :mod:`verification.analytic` (same
-formulas, same ``<=`` rule on interfaces); the runner's tests compare the
-sampled ``qeta`` / ``qrho`` with the analytic modules.
+The material fields come from the case's ``ufl_materials``
+(:class:`verification.cases.FEProblem`: the analytic module's formulas, same ``<=``
+rule on interfaces); the runner's tests compare the sampled ``qeta`` / ``qrho`` with
+the analytic modules.
 
 Usage: ``python3 fenicsx_q2p1.py INPUT.json [--verbose]`` (``--verbose`` prints a
 summary on rank 0, for debugging only).
@@ -70,17 +74,48 @@ logging.getLogger().setLevel(logging.WARNING)
 LATTICE_TO_DOLFINX = [0, 2, 6, 8, 1, 3, 5, 7, 4]
 
 
-def materials(case, prm, x, msh, conforming):
-    """Viscosity and density of a case as UFL expressions.
+def load_case(cfg):
+    """The registered case of ``cfg`` (:mod:`verification.cases`), imported without the venv.
+
+    ``cfg["packages"]`` maps ``fdmm`` and ``fdmm.verification`` to their folders; both
+    become bare namespace modules here, so importing the case module
+    ``cfg["case_module"]`` runs only it, the registry and the analytic module (numpy),
+    not the rest of the package (numba, scipy) that this Python does not have.
 
     Parameters
     ----------
-    case : str
-        ``"solcx"``, ``"solkz"`` or ``"solvi"``.
+    cfg : dict
+        The input configuration.
+
+    Returns
+    -------
+    verification.cases.Case
+    """
+    import importlib
+    import types
+
+    for name, path in cfg["packages"].items():  # parents first
+        if name not in sys.modules:
+            pkg = types.ModuleType(name)
+            pkg.__path__ = [path]
+            sys.modules[name] = pkg
+    importlib.import_module(cfg["case_module"])
+    from fdmm.verification.cases import get
+
+    return get(cfg["case"])
+
+
+def materials(cfg, prm, x, msh, conforming):
+    """Viscosity and density of the case as UFL expressions (the case's ``ufl_materials``).
+
+    Parameters
+    ----------
+    cfg : dict
+        The input configuration (``case``, ``case_module``, ``packages``).
     prm : dict
-        Full case parameters (floats).
+        Case parameters.
     x : ufl.SpatialCoordinate
-        The spatial coordinate of ``msh``.
+        The spatial coordinate of the mesh.
     msh : dolfinx.mesh.Mesh
         The mesh.
     conforming : bool
@@ -92,28 +127,9 @@ def materials(case, prm, x, msh, conforming):
     eta, rho
         UFL expressions (or a DG0 function / a constant).
     """
-    if case == "solcx":
-        rho = -ufl.sin(ufl.pi * x[1]) * ufl.cos(ufl.pi * x[0])
-
-        def eta_np(p):
-            return np.where(p[0] <= prm["xc"], prm["eta_a"], prm["eta_b"])
-
-        eta = ufl.conditional(ufl.le(x[0], prm["xc"]), prm["eta_a"], prm["eta_b"])
-    elif case == "solkz":
-        rho = -ufl.sin(2.0 * x[1]) * ufl.cos(3.0 * ufl.pi * x[0])
-        eta_np = None
-        eta = ufl.exp(2.0 * prm["B"] * x[1])
-    elif case == "solvi":
+    eta, rho, eta_np = load_case(cfg).fe.ufl_materials(ufl, x, **prm)
+    if rho is None:
         rho = fem.Constant(msh, PETSc.ScalarType(0.0))  # a literal zero would empty the form
-        r2 = prm["radius"] ** 2
-
-        def eta_np(p):
-            return np.where(p[0] ** 2 + p[1] ** 2 <= r2, prm["eta_inclusion"], prm["eta_matrix"])
-
-        eta = ufl.conditional(ufl.le(x[0] ** 2 + x[1] ** 2, r2), prm["eta_inclusion"],
-                              prm["eta_matrix"])
-    else:
-        raise ValueError(f"unknown case {case!r}")
     if conforming and eta_np is not None:
         Q0 = fem.FunctionSpace(msh, ("DG", 0))
         eta_c = fem.Function(Q0)
@@ -295,7 +311,7 @@ def run(cfg, verbose=False):
     (u, p) = ufl.TrialFunctions(W)
     (v, q) = ufl.TestFunctions(W)
     x = ufl.SpatialCoordinate(msh)
-    eta, rho = materials(case, prm, x, msh, conforming)
+    eta, rho = materials(cfg, prm, x, msh, conforming)
     dx = ufl.Measure("dx", domain=msh, metadata={"quadrature_degree": qdeg})
 
     def eps(w):
@@ -319,7 +335,7 @@ def run(cfg, verbose=False):
             zero = fem.Function(Vc)
             bcs.append(fem.dirichletbc(zero, dofs, W.sub(0).sub(comp)))
             bc_dofs[comp] = dofs
-    elif cfg["boundary"] == "dirichlet":
+    elif cfg["boundary"] == "exact_velocity":
         V, _ = W.sub(0).collapse()
         data = np.load(cfg["bc_npz"])
         pts = np.asarray(data["points"], dtype=float)

@@ -30,7 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .meshes import case_mesh, get_case, quadrature_errors
+import fdmm
+import fdmm.verification
+from fdmm.verification.cases import get
+
+from .meshes import case_mesh, fe_params, quadrature_errors
 
 __all__ = ["FEniCSxError", "SCRIPT", "available", "python_executable", "solve"]
 
@@ -114,6 +118,11 @@ def available(timeout: float = 30.0) -> tuple[bool, str]:
         available, otherwise what is missing).
     """
     return _probe(python_executable(), float(timeout))
+
+
+def _package_dirs() -> dict:
+    """Folders of ``fdmm`` and ``fdmm.verification``, for the script's import of the case module."""
+    return {"fdmm": str(Path(fdmm.__file__).parent), "fdmm.verification": str(Path(fdmm.verification.__file__).parent)}
 
 
 def _as_points(points):
@@ -206,8 +215,8 @@ def solve(case: str, n: int, mpi_ranks: int = 1, points=None, conforming: bool =
     ok, reason = available()
     if not ok:
         raise FEniCSxError(f"DOLFINx solver unavailable: {reason}")
-    fc = get_case(case)
-    prm = fc.params(**params)
+    fc = get(case)
+    prm = fe_params(fc, **params)
     qm = case_mesh(fc, int(n), conforming=conforming, **prm)
     pts = _as_points(points)
     ranks = max(1, int(mpi_ranks))
@@ -224,6 +233,7 @@ def solve(case: str, n: int, mpi_ranks: int = 1, points=None, conforming: bool =
         cfg = {
             "case": fc.name, "params": prm, "n": int(n), "conforming": bool(conforming),
             "domain": list(fc.domain), "boundary": fc.boundary,
+            "case_module": fc.fe.ufl_materials.__module__, "packages": _package_dirs(),
             "quad_degree": int(quad_degree), "error_degree": int(error_degree),
             "mesh_npz": None, "bc_npz": None, "points_npz": None,
             "output_json": str(work / "out.json"), "output_npz": str(work / "out.npz"),
@@ -231,7 +241,7 @@ def solve(case: str, n: int, mpi_ranks: int = 1, points=None, conforming: bool =
         if qm.structured is None:
             cfg["mesh_npz"] = str(work / "mesh.npz")
             np.savez(cfg["mesh_npz"], nodes=qm.nodes, cells=qm.cells)
-        if fc.boundary == "dirichlet":
+        if fc.boundary == "exact_velocity":
             bn = qm.boundary_nodes(fc.domain)
             bx, by = qm.nodes[bn, 0], qm.nodes[bn, 1]
             ex = fc.exact(bx, by, **prm)

@@ -3,8 +3,8 @@
 Everything here is plain numpy so that both finite-element back ends use the same
 definitions:
 
-* :func:`get_case` describes a benchmark (domain, boundary condition, material
-  fields, analytic solution, interface) on top of :mod:`verification.analytic`;
+* the benchmarks themselves (domain, boundary condition, material fields, analytic
+  solution, conforming mesh) are the registered cases of :mod:`verification.cases`;
 * :func:`structured_mesh` and :func:`solvi_fitted_mesh` build quadratic
   (9-node) quadrilateral meshes as arrays of node coordinates and cells;
 * :func:`quadrature_errors` turns field values sampled at quadrature points into
@@ -20,15 +20,13 @@ A mesh is a :class:`QuadMesh`: ``nodes`` of shape ``(N, 2)`` and ``cells`` of sh
 
 from __future__ import annotations
 
-import importlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+
 import numpy as np
 
 __all__ = [
-    "CASES",
-    "FECase",
     "QuadMesh",
-    "get_case",
+    "fe_params",
     "structured_mesh",
     "solvi_fitted_mesh",
     "case_mesh",
@@ -38,196 +36,20 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True)
-class FECase:
-    """A benchmark as seen by the finite-element solvers.
-
-    Attributes
-    ----------
-    name : str
-        ``"solcx"``, ``"solkz"`` or ``"solvi"``.
-    domain : tuple of float
-        ``(x0, x1, y0, y1)``.
-    boundary : str
-        ``"free_slip"`` (zero normal velocity, zero tangential traction on all
-        sides) or ``"dirichlet"`` (the analytic velocity on all sides).
-    defaults : dict
-        Case parameters and their defaults (passed to the analytic functions).
-    interface : str or None
-        ``"vertical"`` (viscosity step at ``x = xc``), ``"circle"`` (inclusion of
-        radius ``radius`` at the origin) or ``None`` (smooth viscosity).
-    module : str
-        Dotted name of the :mod:`verification.analytic` submodule.
-    """
-
-    name: str
-    domain: tuple
-    boundary: str
-    defaults: dict = field(default_factory=dict)
-    interface: str | None = None
-    module: str = ""
-
-    def _mod(self):
-        return importlib.import_module(self.module)
-
-    def params(self, **overrides) -> dict:
-        """Return the defaults updated with ``overrides``.
-
-        Parameters
-        ----------
-        **overrides
-            Case parameters; unknown names raise :class:`ValueError`.
-
-        Returns
-        -------
-        dict
-            The full parameter set.
-        """
-        unknown = set(overrides) - set(self.defaults)
-        if unknown:
-            raise ValueError(f"unknown parameter(s) {sorted(unknown)} for case {self.name!r}; "
-                             f"known: {sorted(self.defaults)}")
-        out = dict(self.defaults)
-        out.update({k: float(v) for k, v in overrides.items()})
-        return out
-
-    def viscosity(self, x, y, **params):
-        """Viscosity at points (the analytic module's definition).
-
-        Parameters
-        ----------
-        x, y : array_like
-            Coordinates.
-        **params
-            Case parameters.
-
-        Returns
-        -------
-        numpy.ndarray
-        """
-        return np.asarray(self._mod().viscosity(x, y, **self.params(**params)), dtype=float)
-
-    def density(self, x, y, **params):
-        """Density at points; the body force is ``(0, -rho)`` (``g = (0, -1)``).
-
-        Parameters
-        ----------
-        x, y : array_like
-            Coordinates.
-        **params
-            Case parameters.
-
-        Returns
-        -------
-        numpy.ndarray
-        """
-        return np.asarray(self._mod().density(x, y, **self.params(**params)), dtype=float)
-
-    def exact(self, x, y, **params) -> dict:
-        """Analytic solution at points.
-
-        Parameters
-        ----------
-        x, y : array_like
-            Coordinates.
-        **params
-            Case parameters.
-
-        Returns
-        -------
-        dict
-            At least ``"vx"``, ``"vy"``, ``"p"`` (arrays).
-        """
-        fun = getattr(self._mod(), self.name)
-        return fun(np.asarray(x, dtype=float), np.asarray(y, dtype=float), **self.params(**params))
-
-    def region(self, x, y, **params):
-        """Material region index of points: 0 matrix / left, 1 inclusion / right.
-
-        Parameters
-        ----------
-        x, y : array_like
-            Coordinates (normally cell centroids of an interface-fitted mesh).
-        **params
-            Case parameters.
-
-        Returns
-        -------
-        numpy.ndarray of int
-            All zeros for a case without interface.
-        """
-        p = self.params(**params)
-        x = np.asarray(x, dtype=float)
-        y = np.asarray(y, dtype=float)
-        if self.interface == "vertical":
-            return (x > p["xc"]).astype(int)
-        if self.interface == "circle":
-            return (np.hypot(x, y) <= p["radius"]).astype(int)
-        return np.zeros(np.broadcast(x, y).shape, dtype=int)
-
-    def region_viscosity(self, region, **params):
-        """Viscosity of each region index (see :meth:`region`).
-
-        Parameters
-        ----------
-        region : array_like of int
-            Region indices.
-        **params
-            Case parameters.
-
-        Returns
-        -------
-        numpy.ndarray
-        """
-        p = self.params(**params)
-        region = np.asarray(region)
-        if self.interface == "vertical":
-            return np.where(region == 1, p["eta_b"], p["eta_a"]).astype(float)
-        if self.interface == "circle":
-            return np.where(region == 1, p["eta_inclusion"], p["eta_matrix"]).astype(float)
-        raise ValueError(f"case {self.name!r} has no material interface")
-
-    @property
-    def area(self) -> float:
-        """Area of the domain."""
-        x0, x1, y0, y1 = self.domain
-        return (x1 - x0) * (y1 - y0)
-
-
-#: The three benchmarks, keyed by name.
-CASES = {
-    "solcx": FECase("solcx", (0.0, 1.0, 0.0, 1.0), "free_slip",
-                    {"eta_a": 1.0, "eta_b": 1e6, "xc": 0.5}, "vertical",
-                    "fdmm.verification.analytic.solcx"),
-    "solkz": FECase("solkz", (0.0, 1.0, 0.0, 1.0), "free_slip",
-                    {"B": float(np.log(1e6) / 2)}, None, "fdmm.verification.analytic.solkz"),
-    "solvi": FECase("solvi", (-1.0, 1.0, -1.0, 1.0), "dirichlet",
-                    {"radius": 0.2, "eta_matrix": 1.0, "eta_inclusion": 1e3, "strain_rate": -1.0},
-                    "circle", "fdmm.verification.analytic.solvi"),
-}
-
-
-def get_case(name: str) -> FECase:
-    """Look a case up by name (case-insensitive).
+def fe_params(case, **params) -> dict:
+    """The case's parameters as floats, as both FE solvers pass them on.
 
     Parameters
     ----------
-    name : str
-        ``"solcx"``, ``"solkz"`` or ``"solvi"``.
+    case : verification.cases.Case
+    **params
+        Overrides of the defaults (unknown names raise).
 
     Returns
     -------
-    FECase
-
-    Raises
-    ------
-    ValueError
-        For an unknown name.
+    dict
     """
-    key = str(name).lower()
-    if key not in CASES:
-        raise ValueError(f"unknown case {name!r}; known: {sorted(CASES)}")
-    return CASES[key]
+    return {k: float(v) for k, v in case.params(**params).items()}
 
 
 @dataclass
@@ -462,21 +284,20 @@ def solvi_fitted_mesh(n: int, radius: float = 0.2, half_width: float = 1.0) -> Q
     return QuadMesh(nodes, cells, np.concatenate(regions), None)
 
 
-def case_mesh(case: FECase, n: int, conforming: bool = False, **params) -> QuadMesh:
+def case_mesh(case, n: int, conforming: bool = False, **params) -> QuadMesh:
     """The mesh a solver uses for ``case`` at resolution ``n``.
 
     Parameters
     ----------
-    case : FECase
+    case : verification.cases.Case
         The benchmark.
     n : int
-        Cells per side (structured meshes); see :func:`solvi_fitted_mesh` for the
-        fitted SolVI mesh.
+        Cells per side (structured meshes); see the case's conforming mesh otherwise.
     conforming : bool
-        Request a mesh whose cell edges follow the viscosity interface: for SolCx
-        the step ``x = xc`` must then fall on a grid line (``n (xc - x0)/(x1 - x0)``
-        an integer, e.g. even ``n`` for ``xc = 0.5``), for SolVI the block-structured
-        mesh of :func:`solvi_fitted_mesh`. Ignored (no interface) for SolKz.
+        Request a mesh whose cell edges follow the viscosity interface
+        (:attr:`verification.cases.FEProblem.conforming_mesh`: for SolCx the step
+        ``x = xc`` must then fall on a grid line, for SolVI the block-structured mesh of
+        :func:`solvi_fitted_mesh`). Ignored for a case without interface (SolKz).
     **params
         Case parameters.
 
@@ -488,22 +309,12 @@ def case_mesh(case: FECase, n: int, conforming: bool = False, **params) -> QuadM
     Raises
     ------
     ValueError
-        If a conforming SolCx mesh is requested with ``xc`` off the grid lines.
+        If the case cannot fit its mesh at this resolution (SolCx with ``xc`` off the grid lines).
     """
     p = case.params(**params)
-    if conforming and case.interface == "circle":
-        x0, x1, y0, y1 = case.domain
-        return solvi_fitted_mesh(n, p["radius"], half_width=x1)
-    mesh = structured_mesh(case.domain, n)
-    if conforming and case.interface == "vertical":
-        x0, x1 = case.domain[:2]
-        k = n * (p["xc"] - x0) / (x1 - x0)
-        if abs(k - round(k)) > 1e-9:
-            raise ValueError(f"a conforming mesh needs xc = {p['xc']} on a grid line: "
-                             f"n * (xc - x0) / (x1 - x0) = {k} is not an integer")
-        cen = mesh.nodes[mesh.cells[:, 4]]
-        mesh.region = case.region(cen[:, 0], cen[:, 1], **p)
-    return mesh
+    if conforming and case.fe is not None and case.fe.conforming_mesh is not None:
+        return case.fe.conforming_mesh(n, **p)
+    return structured_mesh(case.domain, n)
 
 
 def gauss_legendre_square(degree: int) -> tuple[np.ndarray, np.ndarray]:
@@ -547,7 +358,7 @@ def quadrature_errors(case: FECase, x, y, w, vx, vy, p, **params) -> dict:
 
     Parameters
     ----------
-    case : FECase
+    case : verification.cases.Case
         The benchmark (provides the analytic solution).
     x, y, w : array_like
         Quadrature points and weights (physical, ``sum(w)`` is the domain area).

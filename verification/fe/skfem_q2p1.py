@@ -43,7 +43,9 @@ from skfem.element.discrete_field import DiscreteField
 from skfem.helpers import ddot, div, sym_grad
 from skfem.refdom import RefQuad
 
-from .meshes import FECase, QuadMesh, case_mesh, get_case, quadrature_errors
+from fdmm.verification.cases import Case, get
+
+from .meshes import QuadMesh, case_mesh, fe_params, quadrature_errors
 
 __all__ = ["ElementQuadP1Physical", "ElementQuadP1Mapped", "FESolution", "solve", "to_skfem_mesh"]
 
@@ -236,7 +238,7 @@ class FESolution:
 
     Attributes
     ----------
-    case : FECase
+    case : verification.cases.Case
         The benchmark.
     params : dict
         Full case parameters used.
@@ -258,7 +260,7 @@ class FESolution:
         Quadrature degree of :meth:`errors`.
     """
 
-    case: FECase
+    case: Case
     params: dict
     n: int
     conforming: bool
@@ -389,14 +391,14 @@ class FESolution:
         on_y = (np.abs(loc[1] - y0) < tol) | (np.abs(loc[1] - y1) < tol)
         sel = (on_x & (comp == 0)) | (on_y & (comp == 1))
         vals = self.u[sel]
-        if self.case.boundary == "dirichlet":
+        if self.case.boundary == "exact_velocity":
             ex = self.case.exact(loc[0, sel], loc[1, sel], **self.params)
             ref = np.where(comp[sel] == 0, ex["vx"], ex["vy"])
             vals = vals - ref
         return float(np.max(np.abs(vals))) if vals.size else 0.0
 
 
-def _boundary_dofs(basis, mesh, case: FECase):
+def _boundary_dofs(basis, mesh, case: Case):
     """DOFs to fix and their component: dict name -> (dofs, component)."""
     x0, x1, y0, y1 = case.domain
     tol = 1e-10 * max(x1 - x0, y1 - y0)
@@ -421,7 +423,7 @@ def solve(case: str, n: int, conforming: bool = False, pressure: str = "physical
     Parameters
     ----------
     case : str
-        ``"solcx"``, ``"solkz"`` or ``"solvi"``.
+        A registered case (:func:`verification.cases.available`).
     n : int
         Cells per side of the structured mesh (for ``solvi`` with
         ``conforming=True`` the resolution of
@@ -447,8 +449,8 @@ def solve(case: str, n: int, conforming: bool = False, pressure: str = "physical
     FESolution
     """
     t_start = time.perf_counter()
-    fc = get_case(case)
-    params = fc.params(**case_params)
+    fc = get(case)
+    params = fe_params(fc, **case_params)
     qm = case_mesh(fc, int(n), conforming=conforming, **params)
     mesh = to_skfem_mesh(qm)
     t_mesh = time.perf_counter()
@@ -464,7 +466,7 @@ def solve(case: str, n: int, conforming: bool = False, pressure: str = "physical
 
     xq = bu.mapping.F(bu.X)  # (2, nel, nq)
     if qm.region is not None:
-        eta = np.repeat(fc.region_viscosity(qm.region, **params)[:, None], xq.shape[2], axis=1)
+        eta = np.repeat(fc.fe.region_viscosity(qm.region, **params)[:, None], xq.shape[2], axis=1)
     else:
         eta = fc.viscosity(xq[0], xq[1], **params)
     rho = fc.density(xq[0], xq[1], **params)
@@ -482,7 +484,7 @@ def solve(case: str, n: int, conforming: bool = False, pressure: str = "physical
     if fc.boundary == "free_slip":
         fixed = np.unique(np.concatenate([sides["left"][0], sides["right"][0],
                                           sides["bottom"][1], sides["top"][1]]))
-    elif fc.boundary == "dirichlet":
+    elif fc.boundary == "exact_velocity":
         cx = np.unique(np.concatenate([s[0] for s in sides.values()]))
         cy = np.unique(np.concatenate([s[1] for s in sides.values()]))
         loc = bu.doflocs

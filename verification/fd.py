@@ -1,109 +1,43 @@
-"""Verification cases: an analytic Stokes solution plus its set-up and error measure.
+"""Finite-difference verification: solve a registered case on the staggered grid and measure its errors.
 
-Each case is a plugin-like record in :data:`CASES` (see ``docs/benchmarks.md`` for the
-definitions). :func:`run_case` builds the grid, samples the material fields (directly
-on the grid, or from markers through an interpolator), solves with the staggered
-Stokes solver and measures the error at each variable's own staggered points.
+:func:`run_case` builds the case's grid, puts its material fields on the grid (directly,
+:func:`grid_materials`, or from markers through an interpolator, :func:`marker_materials`),
+solves with the staggered Stokes solver and measures the error at each variable's own
+staggered points (:func:`measure_errors`). The cases come from the registry
+:mod:`verification.cases`.
 """
 
 from __future__ import annotations
 
-import importlib
 import time
-from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
 from fdmm.boundary import SideBC, VelocityBCs
 from fdmm.grid import Grid
 from fdmm.stokes import StokesSolution, StokesSolver
-# The package exposes the solution *functions* under the module names, so fetch the modules explicitly.
-_solcx = importlib.import_module("fdmm.verification.analytic.solcx")
-_solkz = importlib.import_module("fdmm.verification.analytic.solkz")
-_solvi = importlib.import_module("fdmm.verification.analytic.solvi")
+from fdmm.verification.cases import Case, CaseError, get
 
 
-class CaseError(ValueError):
-    """Raised for an unknown case or an invalid case parameter."""
+def velocity_bcs(case: Case, **params) -> VelocityBCs:
+    """The FD velocity boundary conditions of a case's :attr:`~verification.cases.Case.boundary`.
 
-
-@dataclass(frozen=True)
-class Case:
-    """One analytic benchmark.
-
-    Attributes
+    Parameters
     ----------
-    name : str
-    description : str
-    domain : (x0, x1, y0, y1)
-    defaults : dict
-        Case parameters and their default values.
-    exact : callable
-        ``exact(x, y, **params) -> {"vx", "vy", "p", ...}``.
-    viscosity, density : callable
-        ``f(x, y, **params)`` material fields.
-    boundary : str
-        ``"free_slip"`` or ``"analytic"`` (the exact velocity on all four sides).
+    case : Case
+    **params
+        Case parameters (the exact velocity of ``exact_velocity`` depends on them).
+
+    Returns
+    -------
+    fdmm.boundary.VelocityBCs
+        Free slip on every side, or the exact velocity prescribed on every side.
     """
-
-    name: str
-    description: str
-    domain: tuple[float, float, float, float]
-    defaults: dict
-    exact: Callable
-    viscosity: Callable
-    density: Callable
-    boundary: str = "free_slip"
-    gravity: tuple[float, float] = (0.0, -1.0)
-    discontinuous: bool = field(default=True)
-
-    def params(self, **overrides) -> dict:
-        """Default parameters updated with ``overrides`` (``None`` values ignored); unknown keys raise."""
-        unknown = set(k for k, v in overrides.items() if v is not None) - set(self.defaults)
-        if unknown:
-            raise CaseError(f"case {self.name!r} has no parameter(s) {sorted(unknown)}; "
-                            f"allowed: {', '.join(sorted(self.defaults)) or 'none'}")
-        out = dict(self.defaults)
-        out.update({k: v for k, v in overrides.items() if v is not None})
-        return out
-
-    def grid(self, nx: int, ny: int | None = None) -> Grid:
-        """The case's grid with ``nx`` x ``ny`` basic nodes."""
-        x0, x1, y0, y1 = self.domain
-        return Grid(nx, nx if ny is None else ny, x0, x1, y0, y1)
-
-    def bcs(self, **params) -> VelocityBCs:
-        """The case's velocity boundary conditions."""
-        if self.boundary == "free_slip":
-            return VelocityBCs()
-        p = self.params(**params)
-        vx = lambda x, y: self.exact(x, y, **p)["vx"]  # noqa: E731
-        vy = lambda x, y: self.exact(x, y, **p)["vy"]  # noqa: E731
-        side = SideBC("velocity", vx, vy)
-        return VelocityBCs(side, side, side, side)
-
-
-CASES: dict[str, Case] = {
-    "solcx": Case("solcx", "viscosity step 1 | 1e6 at x = 0.5, free slip (Zhong 1996; Duretz et al. 2011)",
-                  _solcx.DOMAIN, {"eta_a": 1.0, "eta_b": 1e6, "xc": 0.5},
-                  _solcx.solcx, _solcx.viscosity, _solcx.density),
-    "solkz": Case("solkz", "viscosity exp(2 B y), contrast 1e6, free slip (Revenaugh & Parsons; Duretz et al. 2011)",
-                  _solkz.DOMAIN, {"B": float(np.log(1e6) / 2)},
-                  _solkz.solkz, _solkz.viscosity, _solkz.density, discontinuous=False),
-    "solvi": Case("solvi", "circular inclusion 1e3 in pure shear, analytic velocity on all sides "
-                  "(Schmid & Podladchikov 2003)",
-                  _solvi.DOMAIN, {"radius": 0.2, "eta_matrix": 1.0, "eta_inclusion": 1e3, "strain_rate": -1.0},
-                  _solvi.solvi, _solvi.viscosity, _solvi.density, boundary="analytic"),
-}
-
-
-def get_case(name: str) -> Case:
-    """Look a case up by name; an unknown name lists the valid ones."""
-    try:
-        return CASES[name.lower()]
-    except KeyError:
-        raise CaseError(f"unknown verification case {name!r}; allowed: {', '.join(CASES)}") from None
+    if case.boundary == "free_slip":
+        return VelocityBCs()
+    p = case.params(**params)
+    side = SideBC("velocity", lambda x, y: case.exact(x, y, **p)["vx"], lambda x, y: case.exact(x, y, **p)["vy"])
+    return VelocityBCs(side, side, side, side)
 
 
 def error_norms(numerical: np.ndarray, exact: np.ndarray) -> dict[str, float]:
@@ -127,6 +61,27 @@ def measure_errors(case: Case, sol: StokesSolution, **params) -> dict[str, dict[
             ex = ex - ex.mean()
             num = num - num.mean()
         out[name] = error_norms(num, ex)
+    return out
+
+
+def exact_on_grid(case, grid, params) -> dict:
+    """The case's exact ``vx``, ``vy``, ``p`` at their staggered points of ``grid``.
+
+    Parameters
+    ----------
+    case : verification.cases.Case
+    grid : fdmm.grid.Grid
+    params : dict
+        Case parameters.
+
+    Returns
+    -------
+    dict
+    """
+    out = {}
+    for f, loc in (("vx", "vx"), ("vy", "vy"), ("p", "centres")):
+        X, Y = grid.coords(loc)
+        out[f] = np.asarray(np.broadcast_to(case.exact(X, Y, **params)[f], X.shape), dtype=float)
     return out
 
 
@@ -240,7 +195,8 @@ def run_case(name: str, nx: int, ny: int | None = None, backend: str = "auto", m
 
     Parameters
     ----------
-    name : {"solcx", "solkz", "solvi"}
+    name : str
+        A registered case (:func:`verification.cases.available`).
     nx, ny : int
         Basic nodes per side (``ny`` defaults to ``nx``).
     backend : str
@@ -263,7 +219,7 @@ def run_case(name: str, nx: int, ny: int | None = None, backend: str = "auto", m
         ``{"case", "nx", "ny", "params", "interpolator", "markers_per_cell", "errors", "timings", "residual"}``.
     solution : StokesSolution
     """
-    case = get_case(name)
+    case = get(name)
     p = case.params(**params)
     grid = case.grid(nx, ny)
     t0 = time.perf_counter()
@@ -275,7 +231,7 @@ def run_case(name: str, nx: int, ny: int | None = None, backend: str = "auto", m
     else:
         mat = grid_materials(case, grid, sampling, **p)
     t_mat = time.perf_counter() - t0
-    solver = StokesSolver(grid, case.bcs(**p), backend=backend)
+    solver = StokesSolver(grid, velocity_bcs(case, **p), backend=backend)
     sol = solver.solve(mat["eta_s"], mat["eta_n"], mat["rho_vx"], mat["rho_vy"], case.gravity)
     result = {
         "case": case.name,

@@ -1,13 +1,13 @@
 """Figures of the verification report (matplotlib, Agg; no display needed).
 
-Reads a :class:`verification.report.ReportData` and writes PNG files (atomically, through
+Reads a :class:`verification.report.config.ReportData` and writes PNG files (atomically, through
 :func:`fdmm.io.atomic_path`) under ``out/figures``. Every figure has labelled axes, colour bars
 where colour carries a value, and a caption (returned with the file name, shown by the HTML and
 Markdown writers). The benchmark cases are non-dimensional; the falling block and the thermal
 model are in the units of their model files.
 
 Nothing here computes a number that ends up in a table: the numbers come from
-:mod:`verification.report`.
+:mod:`verification.report.compute`.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 
 from fdmm.io import atomic_path  # noqa: E402
 
-from .report import FIELDS, LOCATIONS, ReportData  # noqa: E402
+from .config import FIELDS, LOCATIONS, ReportData  # noqa: E402
 
 ND = "non-dimensional"
 _DPI = 100
@@ -247,6 +247,88 @@ def _fmt_err(case: dict, label: str) -> str:
     return f" L1 errors at the FD points: vx {e['vx']['L1']:.2e}, vy {e['vy']['L1']:.2e}, p {e['p']['L1']:.2e}."
 
 
+class _Figures:
+    """Writes figures under a report folder, recording each one or its failure."""
+
+    def __init__(self, out: Path, num: dict):
+        self.out, self.num, self.figs = out, num, []
+
+    def attempt(self, fn, rel: str, section: str, kind: str, title: str, caption: str, *args) -> None:
+        """Call ``fn(out / rel, *args)``; record the figure, or the failure (part ``figures``)."""
+        try:
+            fn(self.out / rel, *args)
+        except Exception as exc:  # noqa: BLE001 -- shown in the report's failures section
+            self.num["failures"].append({"part": "figures", "what": rel, "error": f"{type(exc).__name__}: {exc}"})
+            return
+        self.figs.append({"file": rel, "section": section, "kind": kind, "title": title, "caption": caption})
+
+
+def _map_slug(label: str) -> str:
+    slug = label.replace("FD ", "fd-").replace("FE ", "fe-")
+    slug = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in slug).strip("-")
+    return "-".join(filter(None, slug.split("-")))
+
+
+def _case_figures(w: _Figures, c: dict, arrays: dict) -> None:
+    """Convergence plot, error maps and profiles of one case variant."""
+    key = c["key"]
+    res = sorted({r["nx"] for r in c["fd"]})
+    fe_ns = sorted({r["n"] for r in c["fe"]})
+    w.attempt(convergence_plot, f"figures/{key}_convergence.png", key, "convergence",
+              f"{c['label']}: convergence",
+              f"{c['label']}: L1 error of vx, vy and p against grid spacing h (non-dimensional), for every FD "
+              f"scheme (solid; {', '.join(map(str, res))} nodes per side) and the Q2P-1 finite elements "
+              f"(dashed; {', '.join(map(str, fe_ns)) or 'none'} cells per side, plotted at their Q2 node "
+              "spacing h/2 so that equal h means equal velocity nodes). FD errors are point values at the "
+              "staggered points, FE errors quadrature integrals; grey lines: slopes 1 and 2.", c)
+    for m in arrays.get("maps", []):
+        if m["kind"] == "fd":
+            where = f"{m['nx']} x {m['nx']} nodes, each field at its own staggered points"
+            extra = _fmt_err(c, m["label"])
+        else:
+            where = (f"{m['n']} x {m['n']} cells ({'interface-fitted' if m['conforming'] else 'uniform'} "
+                     f"mesh), sampled at the centres of a {len(m['x'])} x {len(m['y'])} lattice")
+            extra = ""
+        title = f"{c['label']}, {m['label']}, {where}"
+        caption = (f"{c['label']} ({c['description']}): {m['label']}, {where}. Top: numerical vx, vy and p "
+                   "(p at zero mean); bottom: log10 of the absolute error against the analytic solution "
+                   f"(pressures compared at zero mean; errors below 1e-6 of the maximum are clipped). "
+                   f"All quantities non-dimensional.{extra}")
+        w.attempt(error_map, f"figures/{key}_map_{_map_slug(m['label'])}.png", key, "map", title, caption, m, title)
+    prof = arrays.get("profile")
+    if prof and prof.get("fields"):
+        line = f"{prof['axis']} = {prof['value']:g}"
+        at = ", ".join(f"{f} at {prof['axis']} = {prof['fields'][f]['at']:.4g}" for f in FIELDS)
+        w.attempt(profile_plot, f"figures/{key}_profile.png", key, "profile", f"{c['label']}: profiles",
+                  f"{c['label']}: analytic (black), finite-element (dashed / dotted lines, sampled at "
+                  f"{len(prof['fields']['vx']['s'])} points) and finite-difference (symbols, at their own "
+                  f"staggered points on the grid row nearest the line {line}: {at}) solutions. Pressures "
+                  "shifted to the analytic solution's mean. Non-dimensional.", c, prof)
+
+
+def _time_dependent_figures(w: _Figures, num: dict, arrays: dict) -> None:
+    """The falling-block plot and one temperature plot per thermal model."""
+    fb = num["falling_block"]
+    if fb["rows"]:
+        w.attempt(falling_block_plot, "figures/falling_block.png", "falling_block", "falling_block",
+                  "Falling block: first time step",
+                  f"Falling block (paper Section 4.1; SI units): the first Courant time step (years) and the "
+                  f"block's sinking velocity (mean vy of the block markers, cm/yr) with {' and '.join(fb['schemes'])}, "
+                  f"{fb['per_cell']} markers per cell (jittered), {fb['averaging']} viscosity averaging, against "
+                  "nodes per side.", fb)
+    for tn in num["thermal"]["models"]:
+        th = arrays.get("thermal", {}).get(tn["model"])
+        if th is None:
+            continue
+        w.attempt(thermal_plot, f"figures/thermal_{tn['model']}.png", "thermal", "thermal",
+                  f"{th['name']}: temperature",
+                  f"{th['name']} ({tn['nx']} x {tn['ny']} nodes, {tn['steps']} steps, interpolator "
+                  f"{tn['interpolator']}): temperature at cell centres after the last step "
+                  f"(t = {th['time']:.4g} {th['units']['time']}; colour), its isotherms (cyan, labelled) and the "
+                  f"isotherms at the start (white, dashed). Units: {th['units']['temperature']}, lengths in "
+                  f"{th['units']['length']}.", th)
+
+
 def make_figures(data: ReportData, out: str | os.PathLike) -> list[dict]:
     """Write every report figure under ``out/figures``.
 
@@ -266,75 +348,11 @@ def make_figures(data: ReportData, out: str | os.PathLike) -> list[dict]:
         ``"falling_block"`` or ``"thermal"``), ``kind`` (``convergence``, ``map``, ``profile``,
         ``falling_block``, ``thermal``), ``title``, ``caption``.
     """
-    out = Path(out)
-    figs: list[dict] = []
     num = data.numbers
     t0 = time.perf_counter()
-
-    def attempt(fn, rel: str, section: str, kind: str, title: str, caption: str, *args) -> None:
-        try:
-            fn(out / rel, *args)
-        except Exception as exc:  # noqa: BLE001 -- shown in the report's failures section
-            num["failures"].append({"part": "figures", "what": rel, "error": f"{type(exc).__name__}: {exc}"})
-            return
-        figs.append({"file": rel, "section": section, "kind": kind, "title": title, "caption": caption})
-
+    w = _Figures(Path(out), num)
     for c in num["cases"]:
-        key = c["key"]
-        res = sorted({r["nx"] for r in c["fd"]})
-        fe_ns = sorted({r["n"] for r in c["fe"]})
-        attempt(convergence_plot, f"figures/{key}_convergence.png", key, "convergence",
-                f"{c['label']}: convergence",
-                f"{c['label']}: L1 error of vx, vy and p against grid spacing h (non-dimensional), for every FD "
-                f"scheme (solid; {', '.join(map(str, res))} nodes per side) and the Q2P-1 finite elements "
-                f"(dashed; {', '.join(map(str, fe_ns)) or 'none'} cells per side, plotted at their Q2 node "
-                "spacing h/2 so that equal h means equal velocity nodes). FD errors are point values at the "
-                "staggered points, FE errors quadrature integrals; grey lines: slopes 1 and 2.", c)
-        arrays = data.arrays.get(key, {})
-        for m in arrays.get("maps", []):
-            slug = m["label"].replace("FD ", "fd-").replace("FE ", "fe-")
-            slug = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in slug).strip("-")
-            slug = "-".join(filter(None, slug.split("-")))
-            if m["kind"] == "fd":
-                where = f"{m['nx']} x {m['nx']} nodes, each field at its own staggered points"
-                extra = _fmt_err(c, m["label"])
-            else:
-                where = (f"{m['n']} x {m['n']} cells ({'interface-fitted' if m['conforming'] else 'uniform'} "
-                         f"mesh), sampled at the centres of a {len(m['x'])} x {len(m['y'])} lattice")
-                extra = ""
-            title = f"{c['label']}, {m['label']}, {where}"
-            caption = (f"{c['label']} ({c['description']}): {m['label']}, {where}. Top: numerical vx, vy and p "
-                       "(p at zero mean); bottom: log10 of the absolute error against the analytic solution "
-                       f"(pressures compared at zero mean; errors below 1e-6 of the maximum are clipped). "
-                       f"All quantities non-dimensional.{extra}")
-            attempt(error_map, f"figures/{key}_map_{slug}.png", key, "map", title, caption, m, title)
-        prof = arrays.get("profile")
-        if prof and prof.get("fields"):
-            line = f"{prof['axis']} = {prof['value']:g}"
-            at = ", ".join(f"{f} at {prof['axis']} = {prof['fields'][f]['at']:.4g}" for f in FIELDS)
-            attempt(profile_plot, f"figures/{key}_profile.png", key, "profile", f"{c['label']}: profiles",
-                    f"{c['label']}: analytic (black), finite-element (dashed / dotted lines, sampled at "
-                    f"{len(prof['fields']['vx']['s'])} points) and finite-difference (symbols, at their own "
-                    f"staggered points on the grid row nearest the line {line}: {at}) solutions. Pressures "
-                    "shifted to the analytic solution's mean. Non-dimensional.", c, prof)
-    fb = num["falling_block"]
-    if fb["rows"]:
-        attempt(falling_block_plot, "figures/falling_block.png", "falling_block", "falling_block",
-                "Falling block: first time step",
-                f"Falling block (paper Section 4.1; SI units): the first Courant time step (years) and the block's "
-                f"sinking velocity (mean vy of the block markers, cm/yr) with {' and '.join(fb['schemes'])}, "
-                f"{fb['per_cell']} markers per cell (jittered), {fb['averaging']} viscosity averaging, against "
-                "nodes per side.", fb)
-    for tn in num["thermal"]["models"]:
-        th = data.arrays.get("thermal", {}).get(tn["model"])
-        if th is None:
-            continue
-        attempt(thermal_plot, f"figures/thermal_{tn['model']}.png", "thermal", "thermal",
-                f"{th['name']}: temperature",
-                f"{th['name']} ({tn['nx']} x {tn['ny']} nodes, {tn['steps']} steps, interpolator "
-                f"{tn['interpolator']}): temperature at cell centres after the last step "
-                f"(t = {th['time']:.4g} {th['units']['time']}; colour), its isotherms (cyan, labelled) and the "
-                f"isotherms at the start (white, dashed). Units: {th['units']['temperature']}, lengths in "
-                f"{th['units']['length']}.", th)
+        _case_figures(w, c, data.arrays.get(c["key"], {}))
+    _time_dependent_figures(w, num, data.arrays)
     num["timings"]["figures"] = time.perf_counter() - t0
-    return figs
+    return w.figs

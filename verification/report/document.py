@@ -1,26 +1,21 @@
-"""HTML and Markdown writers of the verification report.
+"""The verification report as a document: a list of blocks built from its numbers.
 
-Both documents are rendered from one list of blocks (headings, paragraphs, tables, figures),
-so the Markdown twin ``index.md`` holds the same tables and references the same image files
-as ``index.html``. The HTML is self-contained: inline CSS, no scripts, images as relative
-links to ``figures/*.png`` next to it, so the folder opens offline (copy it whole).
+Headings, paragraphs, lists, tables, figures and links, each a small dataclass with a
+``kind`` that names its template macro (:mod:`verification.report.render` renders the
+list to HTML and Markdown from Jinja2 templates, so the Markdown twin ``index.md`` holds
+the same tables and references the same image files as ``index.html``).
 
-Numeric table cells are written as ``<td class="num">`` holding exactly one number, so a
-reader (or ``tests/test_report.py``) can check that every one is finite.
+Numeric table cells are :class:`Num` (rendered as ``<td class="num">`` holding exactly one
+number), so a reader (or ``tests/test_report.py``) can check that every one is finite.
 """
 
 from __future__ import annotations
 
-import html
-import os
 from dataclasses import dataclass
-from pathlib import Path
+from typing import ClassVar
 
-import numpy as np
-
-from fdmm.io import write_text
-
-from .report import DATA_FILES, FIELDS, NORMS, ReportData
+from .config import FIELDS, NORMS, ReportData
+from .storage import DATA_FILES
 
 
 # --------------------------------------------------------------------------- document model
@@ -30,6 +25,7 @@ class Num:
 
     value: float
     fmt: str = ".3e"
+    numeric: ClassVar[bool] = True
 
     def text(self) -> str:
         """The formatted number (integer formats round the value)."""
@@ -42,6 +38,8 @@ class Num:
 class Heading:
     """A section heading (``level`` 1-3) with an anchor ``id``."""
 
+    kind: ClassVar[str] = "heading"
+
     level: int
     text: str
     id: str = ""
@@ -51,12 +49,16 @@ class Heading:
 class Para:
     """A paragraph of plain text."""
 
+    kind: ClassVar[str] = "para"
+
     text: str
 
 
 @dataclass(frozen=True)
 class Items:
     """A bulleted list of plain-text items."""
+
+    kind: ClassVar[str] = "items"
 
     items: tuple
 
@@ -68,11 +70,23 @@ class Table:
     header: tuple
     rows: tuple
     caption: str = ""
+    kind: ClassVar[str] = "table"
+
+    def numeric_columns(self) -> list[bool]:
+        """Per column, whether any of its cells is a number (right-aligned in Markdown)."""
+        return [any(getattr(r[k], "numeric", False) for r in self.rows) for k in range(len(self.header))]
+
+    def body(self) -> list[list[tuple[str, bool]]]:
+        """The rows as ``(text, numeric)`` cells."""
+        return [[(c.text(), True) if getattr(c, "numeric", False) else (str(c), False) for c in row]
+                for row in self.rows]
 
 
 @dataclass(frozen=True)
 class Figure:
     """An image file (relative path), its title and caption."""
+
+    kind: ClassVar[str] = "figure"
 
     file: str
     title: str
@@ -82,6 +96,8 @@ class Figure:
 @dataclass(frozen=True)
 class Links:
     """A list of links to data files: ``(href, description)`` pairs."""
+
+    kind: ClassVar[str] = "links"
 
     items: tuple
 
@@ -238,25 +254,10 @@ def _slug(text: str) -> str:
     return "-".join(filter(None, s.split("-")))
 
 
-def build_blocks(data: ReportData, figures: list[dict]) -> list:
-    """The report as a list of blocks (shared by the HTML and Markdown renderers).
 
-    Parameters
-    ----------
-    data : ReportData
-    figures : list of dict
-        From :func:`verification.report_figures.make_figures`.
-
-    Returns
-    -------
-    list
-    """
-    num = data.numbers
-    cfg = num["config"]
-    meta = num["meta"]
-    by_section: dict[str, list[dict]] = {}
-    for f in figures:
-        by_section.setdefault(f["section"], []).append(f)
+def _intro(num: dict) -> list:
+    """Title, how the report was made, and the table of contents."""
+    cfg, meta = num["config"], num["meta"]
     b: list = [Heading(1, f"fdmm verification report ({cfg['label']})", "top")]
     total = sum(v for k, v in num["timings"].items() if k in ("computation (total)", "figures", "html"))
     b.append(Para(f"Generated {meta['started']} by `fdmm report{' --quick' if cfg['label'] == 'quick' else ''}`; "
@@ -267,9 +268,13 @@ def build_blocks(data: ReportData, figures: list[dict]) -> list:
     sections += [(c["label"], _slug(c["key"])) for c in num["cases"]]
     sections += [("Time-dependent cases", "time-dependent"), ("Failures", "failures"), ("Data files", "data")]
     b.append(Items(tuple(f"[{t}](#{a})" for t, a in sections)))
+    return b
 
-    # Summary
-    b.append(Heading(2, "Summary", "summary"))
+
+def _summary(num: dict) -> list:
+    """The matrix, the findings and the overview tables."""
+    cfg, meta = num["config"], num["meta"]
+    b: list = [Heading(2, "Summary", "summary")]
     b.append(Para(f"Matrix: {len(num['cases'])} case variants x "
                   f"{len(cfg['samplings']) + len(meta['interpolators'])} FD schemes (grid-defined "
                   f"{', '.join(cfg['samplings'])}; markers: {', '.join(meta['interpolators'])}) x resolutions "
@@ -281,9 +286,13 @@ def build_blocks(data: ReportData, figures: list[dict]) -> list:
     b.extend(_overview(num))
     for note in num["notes"]:
         b.append(Para(f"Note: {note}"))
+    return b
 
-    # Metadata
-    b.append(Heading(2, "Run metadata", "metadata"))
+
+def _metadata(num: dict) -> list:
+    """Versions, commit, machine and the wall time of each part."""
+    meta = num["meta"]
+    b: list = [Heading(2, "Run metadata", "metadata")]
     rows = [(k, str(v) if v is not None else "not installed") for k, v in meta["versions"].items()]
     git = meta["git"]
     rows.append(("git commit", f"{git['commit']}{' (uncommitted changes)' if git.get('dirty') else ''}"
@@ -297,39 +306,41 @@ def build_blocks(data: ReportData, figures: list[dict]) -> list:
     b.append(Table(("item", "value"), tuple(rows), "Package versions, commit and machine."))
     b.append(Table(("part", "wall time (s)"), tuple((k, Num(v, ".2f")) for k, v in num["timings"].items()),
                    "Wall time of each part of the run."))
+    return b
 
-    # Cases
-    for c in num["cases"]:
-        b.append(Heading(2, c["label"], _slug(c["key"])))
-        params = ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in c["params"].items())
-        b.append(Para(f"Registry case `{c['case']}`: {c['description']}. Parameters: {params}. Domain "
-                      f"[{c['domain'][0]:g}, {c['domain'][1]:g}] x [{c['domain'][2]:g}, {c['domain'][3]:g}]."))
-        for note in c["notes"]:
-            b.append(Para(f"Note: {note}"))
-        b.append(Heading(3, "Finite-difference errors", _slug(c["key"] + "-fd")))
-        b.append(_fd_table(c))
-        b.append(Heading(3, "Observed orders", _slug(c["key"] + "-orders")))
-        b.append(_orders_table(c["fd_orders"], f"{c['label']}: observed FD orders, the least-squares slope of "
-                               "log(error) against log(h) over the listed resolutions (2 = second order)."))
-        if c["fe"]:
-            b.append(Heading(3, "Finite elements", _slug(c["key"] + "-fe")))
-            b.append(_fe_table(c))
-            if c["fe_orders"]:
-                b.append(_orders_table(c["fe_orders"], f"{c['label']}: observed FE orders (slope against the "
-                                       "element size over the listed cells per side)."))
-        if c["fd_vs_fe"]:
-            b.append(Heading(3, "FD vs FE at the FD points", _slug(c["key"] + "-diff")))
-            b.append(_diff_table(c))
-        figs = by_section.get(c["key"], [])
-        if figs:
-            b.append(Heading(3, "Figures", _slug(c["key"] + "-figures")))
-            for f in figs:
-                b.append(Figure(f["file"], f["title"], f["caption"]))
 
-    # Time-dependent
-    b.append(Heading(2, "Time-dependent cases", "time-dependent"))
-    fb = num["falling_block"]
-    b.append(Heading(3, "Falling block: first time step, mic vs sph-cubic", "falling-block"))
+def _case_section(c: dict, figs: list[dict]) -> list:
+    """One case variant: its parameters, FD / FE tables, differences and figures."""
+    b: list = [Heading(2, c["label"], _slug(c["key"]))]
+    params = ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in c["params"].items())
+    b.append(Para(f"Registry case `{c['case']}`: {c['description']}. Parameters: {params}. Domain "
+                  f"[{c['domain'][0]:g}, {c['domain'][1]:g}] x [{c['domain'][2]:g}, {c['domain'][3]:g}]."))
+    for note in c["notes"]:
+        b.append(Para(f"Note: {note}"))
+    b.append(Heading(3, "Finite-difference errors", _slug(c["key"] + "-fd")))
+    b.append(_fd_table(c))
+    b.append(Heading(3, "Observed orders", _slug(c["key"] + "-orders")))
+    b.append(_orders_table(c["fd_orders"], f"{c['label']}: observed FD orders, the least-squares slope of "
+                           "log(error) against log(h) over the listed resolutions (2 = second order)."))
+    if c["fe"]:
+        b.append(Heading(3, "Finite elements", _slug(c["key"] + "-fe")))
+        b.append(_fe_table(c))
+        if c["fe_orders"]:
+            b.append(_orders_table(c["fe_orders"], f"{c['label']}: observed FE orders (slope against the "
+                                   "element size over the listed cells per side)."))
+    if c["fd_vs_fe"]:
+        b.append(Heading(3, "FD vs FE at the FD points", _slug(c["key"] + "-diff")))
+        b.append(_diff_table(c))
+    if figs:
+        b.append(Heading(3, "Figures", _slug(c["key"] + "-figures")))
+        for f in figs:
+            b.append(Figure(f["file"], f["title"], f["caption"]))
+    return b
+
+
+def _falling_block(fb: dict, figs: list[dict]) -> list:
+    """The falling block's first step per scheme and the comparison of the schemes."""
+    b: list = [Heading(3, "Falling block: first time step, mic vs sph-cubic", "falling-block")]
     if fb["rows"]:
         b.append(Table(("model", "nodes per side", "scheme", "markers", "dt (yr)", "v sink (cm/yr)", "time (s)"),
                        tuple((r["model"], Num(r["nodes"], "d"), r["scheme"], Num(r["markers"], "d"),
@@ -348,11 +359,15 @@ def build_blocks(data: ReportData, figures: list[dict]) -> list:
                            "1e-4 for the time step)."))
     for note in fb["notes"]:
         b.append(Para(f"Note: {note}"))
-    for f in by_section.get("falling_block", []):
+    for f in figs:
         b.append(Figure(f["file"], f["title"], f["caption"]))
-    b.append(Heading(3, "Thermal models", "thermal"))
-    th = num["thermal"]
-    figs_th = {f["file"]: f for f in by_section.get("thermal", [])}
+    return b
+
+
+def _thermal(th: dict, figs: list[dict]) -> list:
+    """The diagnostics of each thermal model's steps."""
+    b: list = [Heading(3, "Thermal models", "thermal")]
+    figs_th = {f["file"]: f for f in figs}
     for tm in th["models"]:
         cols = [k for k in ("step", "time", "dt", "vrms", "T_mean", "T_max_change", "nu_top", "nu_bottom")
                 if any(k in r for r in tm["rows"])]
@@ -369,184 +384,44 @@ def build_blocks(data: ReportData, figures: list[dict]) -> list:
         b.append(Para(f"Not shipped (skipped): {', '.join(th['missing'])}."))
     if not th["models"]:
         b.append(Para(f"Skipped: {th.get('skipped') or 'every thermal model failed (see failures)'}."))
+    return b
 
-    # Failures
-    b.append(Heading(2, "Failures", "failures"))
+
+def _failures_and_data(num: dict) -> list:
+    """The failures table (or the note that there are none) and the list of data files."""
+    b: list = [Heading(2, "Failures", "failures")]
     if num["failures"]:
         b.append(Table(("part", "what", "error"), tuple((f["part"], f["what"], f["error"]) for f in num["failures"]),
                        "Computations that failed; their numbers are missing from the tables above."))
     else:
         b.append(Para("None: every computation of the matrix finished with finite numbers."))
-
-    # Data
     b.append(Heading(2, "Data files", "data"))
     b.append(Links(tuple((name, desc) for name, desc in DATA_FILES.items()
-                         if name != "data/thermal.csv" or th["models"])))
+                         if name != "data/thermal.csv" or num["thermal"]["models"])))
     return b
 
 
-# --------------------------------------------------------------------------- renderers
-_CSS = """
-body { font-family: sans-serif; max-width: 1400px; margin: 1em auto; padding: 0 1em; color: #222; }
-table { border-collapse: collapse; margin: 0.4em 0 1.2em 0; font-size: 0.85em; }
-caption { caption-side: bottom; text-align: left; font-size: 0.9em; color: #444; padding-top: 0.3em; }
-th, td { border: 1px solid #bbb; padding: 2px 6px; }
-th { background: #eee; }
-td.num { text-align: right; font-family: monospace; }
-figure { margin: 1em 0 2em 0; }
-figure img { max-width: 100%; border: 1px solid #ddd; }
-figcaption { font-size: 0.9em; color: #333; max-width: 1100px; }
-code { background: #f4f4f4; padding: 0 2px; }
-"""
-
-
-def _inline_html(text: str) -> str:
-    """Escape text; turn ``[label](#anchor)`` links and `code` spans into HTML."""
-    import re
-
-    out = html.escape(text, quote=False)
-    out = re.sub(r"\[([^\]]+)\]\((#[^)]+)\)", r'<a href="\2">\1</a>', out)
-    out = re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
-    return out
-
-
-def render_html(blocks: list) -> str:
-    """Render blocks as a self-contained HTML page (no scripts, no network assets).
-
-    Parameters
-    ----------
-    blocks : list
-        From :func:`build_blocks`.
-
-    Returns
-    -------
-    str
-    """
-    title = next((blk.text for blk in blocks if isinstance(blk, Heading)), "report")
-    parts = ["<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">',
-             f"<title>{html.escape(title)}</title>", f"<style>{_CSS}</style>", "</head>", "<body>"]
-    for blk in blocks:
-        if isinstance(blk, Heading):
-            ident = f' id="{html.escape(blk.id)}"' if blk.id else ""
-            parts.append(f"<h{blk.level}{ident}>{html.escape(blk.text)}</h{blk.level}>")
-        elif isinstance(blk, Para):
-            parts.append(f"<p>{_inline_html(blk.text)}</p>")
-        elif isinstance(blk, Items):
-            parts.append("<ul>" + "".join(f"<li>{_inline_html(i)}</li>" for i in blk.items) + "</ul>")
-        elif isinstance(blk, Table):
-            rows = ["<table>"]
-            if blk.caption:
-                rows.append(f"<caption>{html.escape(blk.caption)}</caption>")
-            rows.append("<thead><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in blk.header) + "</tr></thead>")
-            rows.append("<tbody>")
-            for row in blk.rows:
-                cells = []
-                for cell in row:
-                    if isinstance(cell, Num):
-                        cells.append(f'<td class="num">{html.escape(cell.text())}</td>')
-                    else:
-                        cells.append(f"<td>{html.escape(str(cell))}</td>")
-                rows.append("<tr>" + "".join(cells) + "</tr>")
-            rows.append("</tbody></table>")
-            parts.append("\n".join(rows))
-        elif isinstance(blk, Figure):
-            parts.append(f'<figure><img src="{html.escape(blk.file)}" alt="{html.escape(blk.title)}">'
-                         f"<figcaption>{html.escape(blk.caption)}</figcaption></figure>")
-        elif isinstance(blk, Links):
-            parts.append("<ul>" + "".join(f'<li><a href="{html.escape(h)}">{html.escape(h)}</a>: '
-                                          f"{html.escape(d)}</li>" for h, d in blk.items) + "</ul>")
-    parts += ["</body>", "</html>", ""]
-    return "\n".join(parts)
-
-
-def _md_cell(text: str) -> str:
-    return str(text).replace("|", "\\|").replace("\n", " ")
-
-
-def render_markdown(blocks: list) -> str:
-    """Render blocks as GitHub-flavoured Markdown (the twin of :func:`render_html`).
-
-    Parameters
-    ----------
-    blocks : list
-        From :func:`build_blocks`.
-
-    Returns
-    -------
-    str
-    """
-    parts = []
-    for blk in blocks:
-        if isinstance(blk, Heading):
-            anchor = f'<a id="{blk.id}"></a>\n' if blk.id else ""
-            parts.append(f"{anchor}{'#' * blk.level} {blk.text}")
-        elif isinstance(blk, Para):
-            parts.append(blk.text)
-        elif isinstance(blk, Items):
-            parts.append("\n".join(f"- {i}" for i in blk.items))
-        elif isinstance(blk, Table):
-            lines = ["| " + " | ".join(_md_cell(h) for h in blk.header) + " |",
-                     "|" + "|".join("---:" if any(isinstance(r[k], Num) for r in blk.rows) else "---"
-                                    for k in range(len(blk.header))) + "|"]
-            for row in blk.rows:
-                lines.append("| " + " | ".join(_md_cell(c.text() if isinstance(c, Num) else c) for c in row) + " |")
-            text = "\n".join(lines)
-            if blk.caption:
-                text += f"\n\n*{_md_cell(blk.caption)}*"
-            parts.append(text)
-        elif isinstance(blk, Figure):
-            parts.append(f"![{_md_cell(blk.title)}]({blk.file})\n\n*{_md_cell(blk.caption)}*")
-        elif isinstance(blk, Links):
-            parts.append("\n".join(f"- [{h}]({h}): {d}" for h, d in blk.items))
-    return "\n\n".join(parts) + "\n"
-
-
-def write_index(data: ReportData, figures: list[dict], out: str | os.PathLike) -> tuple[Path, Path]:
-    """Write ``out/index.html`` and its Markdown twin ``out/index.md`` (atomically).
+def build_blocks(data: ReportData, figures: list[dict]) -> list:
+    """The report as a list of blocks (shared by the HTML and Markdown templates).
 
     Parameters
     ----------
     data : ReportData
     figures : list of dict
-        From :func:`verification.report_figures.make_figures`.
-    out : path-like
-        Report folder.
+        From :func:`verification.report.figures.make_figures`.
 
     Returns
     -------
-    (pathlib.Path, pathlib.Path)
-        The HTML and Markdown files.
+    list
     """
-    import time
-
-    out = Path(out)
-    t0 = time.perf_counter()
-    data.numbers["timings"].setdefault("html", 0.0)
-    blocks = build_blocks(data, figures)
-    h = write_text(out / "index.html", render_html(blocks))
-    m = write_text(out / "index.md", render_markdown(blocks))
-    data.numbers["timings"]["html"] = time.perf_counter() - t0
-    return h, m
-
-
-def check_finite(blocks: list) -> list[str]:
-    """Numeric cells that are not finite.
-
-    Parameters
-    ----------
-    blocks : list
-        From :func:`build_blocks`.
-
-    Returns
-    -------
-    list of str
-        One entry per non-finite cell (empty when the report is clean).
-    """
-    bad = []
-    for blk in blocks:
-        if isinstance(blk, Table):
-            for row in blk.rows:
-                for cell in row:
-                    if isinstance(cell, Num) and not np.isfinite(float(cell.value)):
-                        bad.append(f"{blk.caption[:60]}: {cell.value}")
-    return bad
+    num = data.numbers
+    by_section: dict[str, list[dict]] = {}
+    for f in figures:
+        by_section.setdefault(f["section"], []).append(f)
+    b = _intro(num) + _summary(num) + _metadata(num)
+    for c in num["cases"]:
+        b += _case_section(c, by_section.get(c["key"], []))
+    b.append(Heading(2, "Time-dependent cases", "time-dependent"))
+    b += _falling_block(num["falling_block"], by_section.get("falling_block", []))
+    b += _thermal(num["thermal"], by_section.get("thermal", []))
+    return b + _failures_and_data(num)
