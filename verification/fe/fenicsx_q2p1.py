@@ -277,53 +277,31 @@ def evaluate_points(msh, w_u, w_p, px, py, curved):
     return vals
 
 
-def run(cfg, verbose=False):
-    """Solve the problem described by ``cfg`` and write the output files.
+def boundary_conditions(msh, W, cfg):
+    """Velocity boundary conditions of ``cfg["boundary"]`` and the pinned pressure DOF.
 
     Parameters
     ----------
+    msh : dolfinx.mesh.Mesh
+        The mesh.
+    W : dolfinx.fem.FunctionSpace
+        The mixed velocity-pressure space.
     cfg : dict
-        The input configuration (see the module docstring).
-    verbose : bool
-        Print the JSON summary on rank 0 (debugging).
+        The input configuration (``domain``, ``boundary``, ``bc_npz``).
+
+    Returns
+    -------
+    bcs : list
+        Dirichlet conditions (the last one pins the pressure).
+    bc_dofs : dict
+        Constrained velocity DOFs: per component (free slip) or ``"all"``.
+    ubc : dolfinx.fem.Function or None
+        The prescribed velocity (``exact_velocity``).
     """
-    comm = MPI.COMM_WORLD
-    timings = {"import": T_IMPORT - T_START}
-    t0 = time.perf_counter()
-    case = cfg["case"]
-    prm = {k: float(v) for k, v in cfg["params"].items()}
-    qdeg = int(cfg.get("quad_degree", 6))
-    edeg = int(cfg.get("error_degree", 10))
     x0, x1, y0, y1 = (float(v) for v in cfg["domain"])
-    area = (x1 - x0) * (y1 - y0)
-    conforming = bool(cfg.get("conforming", False))
-
-    msh, curved = build_mesh(comm, cfg)
     tdim = msh.topology.dim
-    msh.topology.create_connectivity(tdim - 1, tdim)
-    timings["mesh"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    cell = msh.ufl_cell()
-    P2 = ufl.VectorElement("Lagrange", cell, 2)
-    P1 = ufl.FiniteElement("DPC", cell, 1)
-    W = fem.FunctionSpace(msh, ufl.MixedElement([P2, P1]))
-    (u, p) = ufl.TrialFunctions(W)
-    (v, q) = ufl.TestFunctions(W)
-    x = ufl.SpatialCoordinate(msh)
-    eta, rho = materials(cfg, prm, x, msh, conforming)
-    dx = ufl.Measure("dx", domain=msh, metadata={"quadrature_degree": qdeg})
-
-    def eps(w):
-        return ufl.sym(ufl.grad(w))
-
-    a = (2.0 * eta * ufl.inner(eps(u), eps(v)) - p * ufl.div(v) - q * ufl.div(u)) * dx
-    L = -rho * v[1] * dx
-
-    # boundary conditions
     tol = 1e-10 * max(x1 - x0, y1 - y0)
-    bcs = []
-    bc_dofs = {}
+    bcs, bc_dofs, ubc = [], {}, None
     if cfg["boundary"] == "free_slip":
         for comp, (lo, hi) in ((0, (x0, x1)), (1, (y0, y1))):
             Vc, _ = W.sub(0).sub(comp).collapse()
@@ -349,34 +327,16 @@ def run(cfg, verbose=False):
     else:
         raise ValueError(f"unknown boundary {cfg['boundary']!r}")
     # pin one pressure DOF (rank 0, cell 0) to remove the constant null space
-    if comm.rank == 0:
+    if msh.comm.rank == 0:
         pin = np.array([W.sub(1).dofmap.cell_dofs(0)[0]], dtype=np.int32)
     else:
         pin = np.zeros(0, dtype=np.int32)
     bcs.append(fem.dirichletbc(PETSc.ScalarType(0.0), pin, W.sub(1)))
-    timings["setup"] = time.perf_counter() - t0
+    return bcs, bc_dofs, ubc
 
-    t0 = time.perf_counter()
-    problem = dolfinx.fem.petsc.LinearProblem(
-        a, L, bcs=bcs,
-        petsc_options={"ksp_type": "preonly", "pc_type": "lu",
-                       "pc_factor_mat_solver_type": "mumps"})
-    timings["jit"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    wh = problem.solve()
-    wh.x.scatter_forward()
-    timings["solve"] = time.perf_counter() - t0
-    reason = problem.solver.getConvergedReason()
 
-    t0 = time.perf_counter()
-    uh, ph = ufl.split(wh)
-    dxe = ufl.Measure("dx", domain=msh, metadata={"quadrature_degree": edeg})
-    p_int = comm.allreduce(fem.assemble_scalar(fem.form(ph * dxe)), op=MPI.SUM)
-    p_mean = p_int / area
-    div_l2 = np.sqrt(comm.allreduce(fem.assemble_scalar(fem.form(ufl.div(uh) ** 2 * dxe)),
-                                    op=MPI.SUM) / area)
-
-    # boundary check: max |v.n| (free slip) or max |v - v_bc| (Dirichlet) at boundary DOFs
+def boundary_deviation(comm, wh, cfg, bc_dofs, ubc):
+    """Max ``|v.n|`` (free slip) or max ``|v - v_bc|`` (exact velocity) at the boundary DOFs, all ranks."""
     bmax = 0.0
     if cfg["boundary"] == "free_slip":
         for comp, dofs in bc_dofs.items():
@@ -386,9 +346,19 @@ def run(cfg, verbose=False):
         dofs = bc_dofs["all"]
         vals_ = wh.x.array[dofs[0]] - ubc.x.array[dofs[1]]
         bmax = float(np.max(np.abs(vals_))) if vals_.size else 0.0
-    bmax = comm.allreduce(bmax, op=MPI.MAX)
+    return comm.allreduce(bmax, op=MPI.MAX)
 
-    # quadrature data for the error norms
+
+def quadrature_data(comm, msh, x, uh, ph, eta, rho, p_mean, edeg):
+    """Solution, materials and physical weights at a degree-``edeg`` Gauss rule, gathered on rank 0.
+
+    Returns
+    -------
+    gathered : dict or None
+        ``qx``, ``qy``, ``qw``, ``qvx``, ``qvy``, ``qp`` (zero mean), ``qeta``, ``qrho`` (rank 0).
+    ncells : int
+        Locally owned cells.
+    """
     Xq, Wq = basix.make_quadrature(basix.CellType.quadrilateral, edeg)
     cells = _owned_cells(msh)
     nq = Wq.size
@@ -406,54 +376,121 @@ def run(cfg, verbose=False):
     gathered = {k: _gather_concat(comm, arr.ravel()) for k, arr in (
         ("qx", xq[..., 0]), ("qy", xq[..., 1]), ("qw", wq), ("qvx", uq[..., 0]),
         ("qvy", uq[..., 1]), ("qp", pq), ("qeta", etaq), ("qrho", rhoq))}
+    return gathered, int(cells.size)
 
-    # point values
-    pvals = None
-    if cfg.get("points_npz"):
-        data = np.load(cfg["points_npz"])
-        px = np.asarray(data["x"], dtype=float).ravel()
-        py = np.asarray(data["y"], dtype=float).ravel()
-        # Function.eval does not take mixed functions: collapse the two parts
-        u_f = wh.sub(0).collapse()
-        p_f = wh.sub(1).collapse()
-        local = evaluate_points(msh, u_f, p_f, px, py, curved)
-        parts = comm.gather(local, root=0)
-        if comm.rank == 0:
-            pvals = np.full_like(local, np.nan)
-            for part in parts:
-                fill = np.isnan(pvals[:, 0]) & ~np.isnan(part[:, 0])
-                pvals[fill] = part[fill]
-            pvals[:, 2] -= p_mean
-    timings["postprocess"] = time.perf_counter() - t0
 
-    ndofs = W.dofmap.index_map.size_global * W.dofmap.index_map_bs
-    ncells_global = comm.allreduce(int(cells.size), op=MPI.SUM)
-    if comm.rank == 0:
-        out = {k: v for k, v in gathered.items()}
-        if pvals is not None:
-            out["vx"], out["vy"], out["p"] = pvals[:, 0], pvals[:, 1], pvals[:, 2]
-        t0 = time.perf_counter()
-        np.savez(cfg["output_npz"], **out)
-        timings["write"] = time.perf_counter() - t0
-        timings["total"] = time.perf_counter() - T_START
-        info = {
-            "case": case, "n": int(cfg["n"]), "conforming": conforming, "params": prm,
-            "ranks": comm.size, "ndofs": int(ndofs),
-            "ncells": int(ncells_global),
-            "pressure_mean_before_shift": float(p_mean),
-            "pressure_mean": float(np.sum(gathered["qp"] * gathered["qw"]) / np.sum(gathered["qw"])),
-            "boundary_max": bmax, "div_l2": float(div_l2),
-            "ksp_converged_reason": int(reason),
+def point_values(comm, msh, wh, cfg, p_mean, curved):
+    """Velocity and pressure (zero mean) at the points of ``points_npz``, on rank 0; else ``None``."""
+    if not cfg.get("points_npz"):
+        return None
+    data = np.load(cfg["points_npz"])
+    px = np.asarray(data["x"], dtype=float).ravel()
+    py = np.asarray(data["y"], dtype=float).ravel()
+    # Function.eval does not take mixed functions: collapse the two parts
+    u_f = wh.sub(0).collapse()
+    p_f = wh.sub(1).collapse()
+    local = evaluate_points(msh, u_f, p_f, px, py, curved)
+    parts = comm.gather(local, root=0)
+    if comm.rank != 0:
+        return None
+    pvals = np.full_like(local, np.nan)
+    for part in parts:
+        fill = np.isnan(pvals[:, 0]) & ~np.isnan(part[:, 0])
+        pvals[fill] = part[fill]
+    pvals[:, 2] -= p_mean
+    return pvals
+
+
+def write_outputs(cfg, gathered, pvals, info, timings, verbose):
+    """Rank 0: the NPZ (quadrature data, point values) and the JSON summary."""
+    out = {k: v for k, v in gathered.items()}
+    if pvals is not None:
+        out["vx"], out["vy"], out["p"] = pvals[:, 0], pvals[:, 1], pvals[:, 2]
+    t0 = time.perf_counter()
+    np.savez(cfg["output_npz"], **out)
+    timings["write"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - T_START
+    info = {**info, "pressure_mean": float(np.sum(gathered["qp"] * gathered["qw"]) / np.sum(gathered["qw"])),
             "timings": timings,
             "versions": {"dolfinx": dolfinx.__version__, "basix": basix.__version__,
                          "ufl": getattr(ufl, "__version__", "?"), "numpy": np.__version__,
                          "petsc": ".".join(str(v) for v in PETSc.Sys.getVersion()),
-                         "python": sys.version.split()[0]},
-        }
-        with open(cfg["output_json"], "w") as fh:
-            json.dump(info, fh, indent=1)
-        if verbose:
-            print(json.dumps(info, indent=1))
+                         "python": sys.version.split()[0]}}
+    with open(cfg["output_json"], "w") as fh:
+        json.dump(info, fh, indent=1)
+    if verbose:
+        print(json.dumps(info, indent=1))
+
+
+def run(cfg, verbose=False):
+    """Solve the problem described by ``cfg`` and write the output files.
+
+    Parameters
+    ----------
+    cfg : dict
+        The input configuration (see the module docstring).
+    verbose : bool
+        Print the JSON summary on rank 0 (debugging).
+    """
+    comm = MPI.COMM_WORLD
+    timings = {"import": T_IMPORT - T_START}
+    t0 = time.perf_counter()
+    prm = {k: float(v) for k, v in cfg["params"].items()}
+    x0, x1, y0, y1 = (float(v) for v in cfg["domain"])
+    area = (x1 - x0) * (y1 - y0)
+    conforming = bool(cfg.get("conforming", False))
+    msh, curved = build_mesh(comm, cfg)
+    msh.topology.create_connectivity(msh.topology.dim - 1, msh.topology.dim)
+    timings["mesh"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    cell = msh.ufl_cell()
+    W = fem.FunctionSpace(msh, ufl.MixedElement([ufl.VectorElement("Lagrange", cell, 2),
+                                                 ufl.FiniteElement("DPC", cell, 1)]))
+    (u, p), (v, q) = ufl.TrialFunctions(W), ufl.TestFunctions(W)
+    x = ufl.SpatialCoordinate(msh)
+    eta, rho = materials(cfg, prm, x, msh, conforming)
+    dx = ufl.Measure("dx", domain=msh, metadata={"quadrature_degree": int(cfg.get("quad_degree", 6))})
+
+    def eps(w):
+        return ufl.sym(ufl.grad(w))
+
+    a = (2.0 * eta * ufl.inner(eps(u), eps(v)) - p * ufl.div(v) - q * ufl.div(u)) * dx
+    L = -rho * v[1] * dx
+    bcs, bc_dofs, ubc = boundary_conditions(msh, W, cfg)
+    timings["setup"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    problem = dolfinx.fem.petsc.LinearProblem(
+        a, L, bcs=bcs,
+        petsc_options={"ksp_type": "preonly", "pc_type": "lu",
+                       "pc_factor_mat_solver_type": "mumps"})
+    timings["jit"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    wh = problem.solve()
+    wh.x.scatter_forward()
+    timings["solve"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    edeg = int(cfg.get("error_degree", 10))
+    uh, ph = ufl.split(wh)
+    dxe = ufl.Measure("dx", domain=msh, metadata={"quadrature_degree": edeg})
+    p_mean = comm.allreduce(fem.assemble_scalar(fem.form(ph * dxe)), op=MPI.SUM) / area
+    div_l2 = np.sqrt(comm.allreduce(fem.assemble_scalar(fem.form(ufl.div(uh) ** 2 * dxe)),
+                                    op=MPI.SUM) / area)
+    bmax = boundary_deviation(comm, wh, cfg, bc_dofs, ubc)
+    gathered, ncells = quadrature_data(comm, msh, x, uh, ph, eta, rho, p_mean, edeg)
+    pvals = point_values(comm, msh, wh, cfg, p_mean, curved)
+    timings["postprocess"] = time.perf_counter() - t0
+
+    ndofs = W.dofmap.index_map.size_global * W.dofmap.index_map_bs
+    ncells_global = comm.allreduce(ncells, op=MPI.SUM)
+    if comm.rank == 0:
+        info = {"case": cfg["case"], "n": int(cfg["n"]), "conforming": conforming, "params": prm,
+                "ranks": comm.size, "ndofs": int(ndofs), "ncells": int(ncells_global),
+                "pressure_mean_before_shift": float(p_mean), "boundary_max": bmax, "div_l2": float(div_l2),
+                "ksp_converged_reason": int(problem.solver.getConvergedReason())}
+        write_outputs(cfg, gathered, pvals, info, timings, verbose)
 
 
 def main(argv=None):

@@ -18,6 +18,7 @@ Environment variables
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -221,62 +222,88 @@ def solve(case: str, n: int, mpi_ranks: int = 1, points=None, conforming: bool =
     pts = _as_points(points)
     ranks = max(1, int(mpi_ranks))
 
-    tmp_ctx = None
-    if keep_dir is None:
-        tmp_ctx = tempfile.TemporaryDirectory(prefix="fdmm-fenicsx-")
-        work = Path(tmp_ctx.name)
-    else:
+    with _workdir(keep_dir) as work:
+        t0 = time.perf_counter()
+        _write_inputs(work, fc, prm, qm, pts, int(n), conforming, quad_degree, error_degree)
+        t_in = time.perf_counter() - t0
+        info, arrays, wall, t_out = _execute(work, ranks, float(timeout))
+    timings = dict(info["timings"])
+    timings["wall"] = wall
+    timings["startup"] = max(0.0, wall - timings.get("total", 0.0))
+    timings["transfer"] = t_in + t_out
+    return _results(fc, prm, int(n), conforming, ranks, pts, info, arrays, timings)
+
+
+def _write_inputs(work: Path, fc, prm: dict, qm, pts, n: int, conforming: bool, quad_degree: int,
+                  error_degree: int) -> None:
+    """The script's ``in.json`` and the NPZ files it names (mesh, Dirichlet data, points)."""
+    cfg = {
+        "case": fc.name, "params": prm, "n": n, "conforming": bool(conforming),
+        "domain": list(fc.domain), "boundary": fc.boundary,
+        "case_module": fc.fe.ufl_materials.__module__, "packages": _package_dirs(),
+        "quad_degree": int(quad_degree), "error_degree": int(error_degree),
+        "mesh_npz": None, "bc_npz": None, "points_npz": None,
+        "output_json": str(work / "out.json"), "output_npz": str(work / "out.npz"),
+    }
+    if qm.structured is None:
+        cfg["mesh_npz"] = str(work / "mesh.npz")
+        np.savez(cfg["mesh_npz"], nodes=qm.nodes, cells=qm.cells)
+    if fc.boundary == "exact_velocity":
+        bn = qm.boundary_nodes(fc.domain)
+        bx, by = qm.nodes[bn, 0], qm.nodes[bn, 1]
+        ex = fc.exact(bx, by, **prm)
+        cfg["bc_npz"] = str(work / "bc.npz")
+        np.savez(cfg["bc_npz"], points=qm.nodes[bn], vx=ex["vx"], vy=ex["vy"])
+    if pts is not None:
+        cfg["points_npz"] = str(work / "points.npz")
+        np.savez(cfg["points_npz"], x=pts[0].ravel(), y=pts[1].ravel())
+    with open(work / "in.json", "w") as fh:
+        json.dump(cfg, fh, indent=1)
+
+
+@contextlib.contextmanager
+def _workdir(keep_dir):
+    """``keep_dir`` (created, kept) or a temporary directory removed afterwards."""
+    if keep_dir is not None:
         work = Path(keep_dir)
         work.mkdir(parents=True, exist_ok=True)
-    try:
-        t0 = time.perf_counter()
-        cfg = {
-            "case": fc.name, "params": prm, "n": int(n), "conforming": bool(conforming),
-            "domain": list(fc.domain), "boundary": fc.boundary,
-            "case_module": fc.fe.ufl_materials.__module__, "packages": _package_dirs(),
-            "quad_degree": int(quad_degree), "error_degree": int(error_degree),
-            "mesh_npz": None, "bc_npz": None, "points_npz": None,
-            "output_json": str(work / "out.json"), "output_npz": str(work / "out.npz"),
-        }
-        if qm.structured is None:
-            cfg["mesh_npz"] = str(work / "mesh.npz")
-            np.savez(cfg["mesh_npz"], nodes=qm.nodes, cells=qm.cells)
-        if fc.boundary == "exact_velocity":
-            bn = qm.boundary_nodes(fc.domain)
-            bx, by = qm.nodes[bn, 0], qm.nodes[bn, 1]
-            ex = fc.exact(bx, by, **prm)
-            cfg["bc_npz"] = str(work / "bc.npz")
-            np.savez(cfg["bc_npz"], points=qm.nodes[bn], vx=ex["vx"], vy=ex["vy"])
-        if pts is not None:
-            cfg["points_npz"] = str(work / "points.npz")
-            np.savez(cfg["points_npz"], x=pts[0].ravel(), y=pts[1].ravel())
-        with open(work / "in.json", "w") as fh:
-            json.dump(cfg, fh, indent=1)
-        t_in = time.perf_counter() - t0
+        yield work
+        return
+    with tempfile.TemporaryDirectory(prefix="fdmm-fenicsx-") as tmp:
+        yield Path(tmp)
 
-        cmd = [python_executable(), str(SCRIPT), str(work / "in.json")]
-        if ranks > 1:
-            launcher = os.environ.get("FDMM_MPIRUN", "mpirun")
-            if shutil.which(launcher) is None:
-                raise FEniCSxError(f"{launcher} not found: cannot run with {ranks} MPI ranks")
-            cmd = [launcher, "-n", str(ranks)] + cmd
-        t0 = time.perf_counter()
-        rc, _out, err = _run(cmd, _child_env(ranks), float(timeout))
-        wall = time.perf_counter() - t0
-        if rc != 0 or not (work / "out.json").exists() or not (work / "out.npz").exists():
-            raise FEniCSxError(f"DOLFINx solver failed (exit code {rc}): {' '.join(cmd)}\n"
-                               f"--- stderr (tail) ---\n{_tail(err)}")
 
-        t0 = time.perf_counter()
-        with open(work / "out.json") as fh:
-            info = json.load(fh)
-        with np.load(work / "out.npz") as data:
-            arrays = {k: np.array(data[k]) for k in data.files}
-        t_out = time.perf_counter() - t0
-    finally:
-        if tmp_ctx is not None:
-            tmp_ctx.cleanup()
+def _execute(work: Path, ranks: int, timeout: float) -> tuple[dict, dict, float, float]:
+    """Run the script on ``work/in.json``; its JSON summary, arrays, wall time and read time."""
+    cmd = _command(work, ranks)
+    t0 = time.perf_counter()
+    rc, _out, err = _run(cmd, _child_env(ranks), timeout)
+    wall = time.perf_counter() - t0
+    if rc != 0 or not (work / "out.json").exists() or not (work / "out.npz").exists():
+        raise FEniCSxError(f"DOLFINx solver failed (exit code {rc}): {' '.join(cmd)}\n"
+                           f"--- stderr (tail) ---\n{_tail(err)}")
+    t0 = time.perf_counter()
+    with open(work / "out.json") as fh:
+        info = json.load(fh)
+    with np.load(work / "out.npz") as data:
+        arrays = {k: np.array(data[k]) for k in data.files}
+    return info, arrays, wall, time.perf_counter() - t0
 
+
+def _command(work: Path, ranks: int) -> list[str]:
+    """The system Python running the script, under ``mpirun -n ranks`` when ``ranks > 1``."""
+    cmd = [python_executable(), str(SCRIPT), str(work / "in.json")]
+    if ranks > 1:
+        launcher = os.environ.get("FDMM_MPIRUN", "mpirun")
+        if shutil.which(launcher) is None:
+            raise FEniCSxError(f"{launcher} not found: cannot run with {ranks} MPI ranks")
+        cmd = [launcher, "-n", str(ranks)] + cmd
+    return cmd
+
+
+def _results(fc, prm: dict, n: int, conforming: bool, ranks: int, pts, info: dict, arrays: dict,
+             timings: dict) -> dict:
+    """The result dict of :func:`solve`: errors from the quadrature data, point values reshaped."""
     quad = {k: arrays[k] for k in ("qx", "qy", "qw", "qvx", "qvy", "qp", "qeta", "qrho")}
     errors = quadrature_errors(fc, quad["qx"], quad["qy"], quad["qw"], quad["qvx"], quad["qvy"],
                                quad["qp"], **prm)
@@ -286,12 +313,8 @@ def solve(case: str, n: int, mpi_ranks: int = 1, points=None, conforming: bool =
         point_vals = {"x": pts[0], "y": pts[1]}
         for k in ("vx", "vy", "p"):
             point_vals[k] = arrays[k].reshape(shape)
-    timings = dict(info["timings"])
-    timings["wall"] = wall
-    timings["startup"] = max(0.0, wall - timings.get("total", 0.0))
-    timings["transfer"] = t_in + t_out
     return {
-        "case": fc.name, "n": int(n), "conforming": bool(conforming), "params": prm,
+        "case": fc.name, "n": n, "conforming": bool(conforming), "params": prm,
         "mpi_ranks": ranks, "errors": errors, "points": point_vals, "quadrature": quad,
         "ndofs": info["ndofs"], "ncells": info["ncells"],
         "pressure_mean": info["pressure_mean"], "boundary_max": info["boundary_max"],

@@ -223,13 +223,23 @@ def solvi_fitted_mesh(n: int, radius: float = 0.2, half_width: float = 1.0) -> Q
     R, L = float(radius), float(half_width)
     if not 0 < R < L:
         raise ValueError("need 0 < radius < half_width")
-    nt = max(2, int(n) // 2)  # cells along each quarter arc / outer side
+    return _merge_blocks(_solvi_blocks(R, L, max(2, int(n) // 2)), L)
+
+
+def _rot(X, Y, k):
+    """Rotate lattice positions by ``k`` quarter turns (exact signs)."""
+    c, s_ = np.cos(k * np.pi / 2), np.sin(k * np.pi / 2)
+    c, s_ = np.round(c), np.round(s_)
+    return c * X - s_ * Y, s_ * X + c * Y
+
+
+def _solvi_blocks(R: float, L: float, nt: int) -> list[tuple[np.ndarray, np.ndarray, int]]:
+    """The nine blocks of :func:`solvi_fitted_mesh` as (X, Y, region) lattices; ``nt`` cells per arc."""
     a = 0.5 * R  # half side of the central square
     nr_in = max(1, int(round((R - a) / (2 * a / nt))))
     # outer blocks: geometric grading from the arc spacing to the outer spacing
     h0, h1, ell = R * (np.pi / 2) / nt, 2 * L / nt, L - R
     v_out = _graded(ell, h0, h1)
-    nr_out = (v_out.size - 1) // 2
 
     u = np.linspace(0.0, 1.0, 2 * nt + 1)  # tangential parameter (lattice)
     blocks = []  # (X, Y, region)
@@ -238,11 +248,6 @@ def solvi_fitted_mesh(n: int, radius: float = 0.2, half_width: float = 1.0) -> Q
     s = -a + 2 * a * u
     Xc, Yc = np.meshgrid(s, s, indexing="ij")
     blocks.append((Xc, Yc, 1))
-
-    def rot(X, Y, k):
-        c, s_ = np.cos(k * np.pi / 2), np.sin(k * np.pi / 2)
-        c, s_ = np.round(c), np.round(s_)
-        return c * X - s_ * Y, s_ * X + c * Y
 
     # the east blocks, rotated by multiples of 90 degrees
     theta = -np.pi / 4 + (np.pi / 2) * u
@@ -257,9 +262,13 @@ def solvi_fitted_mesh(n: int, radius: float = 0.2, half_width: float = 1.0) -> Q
     Xo = (1 - v_out)[None, :] * Ax[:, None] + v_out[None, :] * C1x[:, None]
     Yo = (1 - v_out)[None, :] * Ay[:, None] + v_out[None, :] * C1y[:, None]
     for k in range(4):
-        blocks.append((*rot(Xi, Yi, k), 1))
-        blocks.append((*rot(Xo, Yo, k), 0))
+        blocks.append((*_rot(Xi, Yi, k), 1))
+        blocks.append((*_rot(Xo, Yo, k), 0))
+    return blocks
 
+
+def _merge_blocks(blocks, scale: float) -> QuadMesh:
+    """One mesh from block lattices: cells oriented counter-clockwise, coincident nodes merged."""
     all_pts, all_cells, regions = [], [], []
     offset = 0
     for X, Y, reg in blocks:
@@ -279,7 +288,7 @@ def solvi_fitted_mesh(n: int, radius: float = 0.2, half_width: float = 1.0) -> Q
         offset += pts.shape[0]
     pts = np.vstack(all_pts)
     cells = np.vstack(all_cells)
-    nodes, inverse = _merge_nodes(pts, L)
+    nodes, inverse = _merge_nodes(pts, scale)
     cells = inverse[cells]
     return QuadMesh(nodes, cells, np.concatenate(regions), None)
 

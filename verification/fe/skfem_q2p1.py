@@ -416,6 +416,36 @@ def _boundary_dofs(basis, mesh, case: Case):
     return out
 
 
+def _materials(fc: Case, qm: QuadMesh, bu, params: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Viscosity and density at the assembly quadrature points (cell-wise viscosity on a fitted mesh)."""
+    xq = bu.mapping.F(bu.X)  # (2, nel, nq)
+    if qm.region is not None:
+        eta = np.repeat(fc.fe.region_viscosity(qm.region, **params)[:, None], xq.shape[2], axis=1)
+    else:
+        eta = fc.viscosity(xq[0], xq[1], **params)
+    rho = fc.density(xq[0], xq[1], **params)
+    return eta, rho
+
+
+def _velocity_constraints(bu, mesh, fc: Case, params: dict, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Prescribed values (``size`` DOFs) and the fixed velocity DOFs of the case's boundary condition."""
+    xfix = np.zeros(size)
+    sides = _boundary_dofs(bu, mesh, fc)
+    if fc.boundary == "free_slip":
+        fixed = np.unique(np.concatenate([sides["left"][0], sides["right"][0],
+                                          sides["bottom"][1], sides["top"][1]]))
+    elif fc.boundary == "exact_velocity":
+        cx = np.unique(np.concatenate([s[0] for s in sides.values()]))
+        cy = np.unique(np.concatenate([s[1] for s in sides.values()]))
+        loc = bu.doflocs
+        xfix[cx] = fc.exact(loc[0, cx], loc[1, cx], **params)["vx"]
+        xfix[cy] = fc.exact(loc[0, cy], loc[1, cy], **params)["vy"]
+        fixed = np.concatenate([cx, cy])
+    else:  # pragma: no cover - guarded by verification.cases.BOUNDARIES
+        raise ValueError(f"unknown boundary type {fc.boundary!r}")
+    return xfix, fixed
+
+
 def solve(case: str, n: int, conforming: bool = False, pressure: str = "physical",
           quad_degree: int = 6, error_degree: int = 10, **case_params) -> FESolution:
     """Solve a benchmark with Q2P-1 elements.
@@ -464,12 +494,7 @@ def solve(case: str, n: int, conforming: bool = False, pressure: str = "physical
     bu = Basis(mesh, ElementVector(ElementQuad2()), intorder=quad_degree)
     bp = bu.with_element(ep)
 
-    xq = bu.mapping.F(bu.X)  # (2, nel, nq)
-    if qm.region is not None:
-        eta = np.repeat(fc.fe.region_viscosity(qm.region, **params)[:, None], xq.shape[2], axis=1)
-    else:
-        eta = fc.viscosity(xq[0], xq[1], **params)
-    rho = fc.density(xq[0], xq[1], **params)
+    eta, rho = _materials(fc, qm, bu, params)
 
     A = asm(_viscous, bu, eta=eta)
     B = asm(_divergence, bu, bp)
@@ -479,20 +504,7 @@ def solve(case: str, n: int, conforming: bool = False, pressure: str = "physical
     K = sp.bmat([[A, B.T], [B, None]], format="csr")
     rhs = np.concatenate([f, np.zeros(npr)])
 
-    xfix = np.zeros(nu + npr)
-    sides = _boundary_dofs(bu, mesh, fc)
-    if fc.boundary == "free_slip":
-        fixed = np.unique(np.concatenate([sides["left"][0], sides["right"][0],
-                                          sides["bottom"][1], sides["top"][1]]))
-    elif fc.boundary == "exact_velocity":
-        cx = np.unique(np.concatenate([s[0] for s in sides.values()]))
-        cy = np.unique(np.concatenate([s[1] for s in sides.values()]))
-        loc = bu.doflocs
-        xfix[cx] = fc.exact(loc[0, cx], loc[1, cx], **params)["vx"]
-        xfix[cy] = fc.exact(loc[0, cy], loc[1, cy], **params)["vy"]
-        fixed = np.concatenate([cx, cy])
-    else:  # pragma: no cover - guarded by the case table
-        raise ValueError(f"unknown boundary type {fc.boundary!r}")
+    xfix, fixed = _velocity_constraints(bu, mesh, fc, params, nu + npr)
     # pin the constant pressure mode of cell 0 (p = 0 there), remove the mean afterwards
     pin = nu + int(bp.element_dofs[0, 0])
     fixed = np.concatenate([fixed, [pin]])
