@@ -6,8 +6,10 @@ momentum equation is ``d(tau_ij)/dx_j - dp/dx_i = -rho g_i`` with
 mean, the SolVI pressure is the published one (zero inside the inclusion).
 
 Each module defines the solution ``solcx(x, y, **params)`` (``solkz``, ``solvi``)
-taking arrays and returning a dict with ``"vx"``, ``"vy"``, ``"p"``, ``"exx"``,
-``"eyy"``, ``"exy"``, ``"eta"`` and ``"rho"``, the material fields
+taking arrays and returning a dict of arrays in their broadcast shape: velocity ``"vx"``,
+``"vy"``; pressure ``"p"`` (``sigma = -p I + tau``); strain rates ``"exx"`` (``dvx/dx``),
+``"eyy"`` (``dvy/dy = -exx``), ``"exy"`` (``(dvx/dy + dvy/dx)/2``); viscosity ``"eta"``
+and density ``"rho"``. Each also defines the material fields
 ``viscosity(x, y, **params)`` and ``density(x, y, **params)`` and the
 ``DOMAIN = (x0, x1, y0, y1)`` constant. The package itself exports nothing, so
 ``from fdmm.verification.analytic import solcx`` is the module::

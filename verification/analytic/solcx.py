@@ -187,17 +187,9 @@ def solcx(x, y, eta_a=1.0, eta_b=1e6, xc=0.5):
     Returns
     -------
     dict of numpy.ndarray
-        Arrays of the broadcast shape of ``x`` and ``y``:
-
-        ``"vx"``, ``"vy"``
-            Velocity.
-        ``"p"``
-            Pressure (zero mean over the square; ``sigma = -p I + tau``).
-        ``"exx"``, ``"eyy"``, ``"exy"``
-            Strain rates ``dvx/dx``, ``dvy/dy = -exx`` and
-            ``(dvx/dy + dvy/dx)/2``.
-        ``"eta"``, ``"rho"``
-            Viscosity and density (see :func:`viscosity`, :func:`density`).
+        The fields of :mod:`verification.analytic` (``vx``, ``vy``, ``p``, ``exx``, ``eyy``,
+        ``exy``, ``eta``, ``rho``) in the broadcast shape of ``x`` and ``y``; ``p`` has zero
+        mean over the square.
 
     Notes
     -----

@@ -168,17 +168,9 @@ def solkz(x, y, B=B_DEFAULT):
     Returns
     -------
     dict of numpy.ndarray
-        Arrays of the broadcast shape of ``x`` and ``y``:
-
-        ``"vx"``, ``"vy"``
-            Velocity.
-        ``"p"``
-            Pressure (zero mean over the square; ``sigma = -p I + tau``).
-        ``"exx"``, ``"eyy"``, ``"exy"``
-            Strain rates ``dvx/dx``, ``dvy/dy = -exx`` and
-            ``(dvx/dy + dvy/dx)/2``.
-        ``"eta"``, ``"rho"``
-            Viscosity and density (see :func:`viscosity`, :func:`density`).
+        The fields of :mod:`verification.analytic` (``vx``, ``vy``, ``p``, ``exx``, ``eyy``,
+        ``exy``, ``eta``, ``rho``) in the broadcast shape of ``x`` and ``y``; ``p`` has zero
+        mean over the square.
     """
     x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
     B = float(B)

@@ -174,35 +174,11 @@ class Case:
         return self.solution(np.asarray(x, dtype=float), np.asarray(y, dtype=float), **self.params(**params))
 
     def viscosity(self, x, y, **params) -> np.ndarray:
-        """Viscosity at points.
-
-        Parameters
-        ----------
-        x, y : array_like
-            Coordinates.
-        **params
-            Case parameters.
-
-        Returns
-        -------
-        numpy.ndarray
-        """
+        """Viscosity at points (arguments as :meth:`exact`)."""
         return np.asarray(self.eta(x, y, **self.params(**params)), dtype=float)
 
     def density(self, x, y, **params) -> np.ndarray:
-        """Density at points (the body force is ``rho g``).
-
-        Parameters
-        ----------
-        x, y : array_like
-            Coordinates.
-        **params
-            Case parameters.
-
-        Returns
-        -------
-        numpy.ndarray
-        """
+        """Density at points, the body force being ``rho g`` (arguments as :meth:`exact`)."""
         return np.asarray(self.rho(x, y, **self.params(**params)), dtype=float)
 
     def grid(self, nx: int, ny: int | None = None):
