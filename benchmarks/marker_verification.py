@@ -6,7 +6,7 @@ Run: ``python benchmarks/marker_verification.py [--sizes 51 101 201] [--schemes 
 For each case (SolKz, SolCx, SolVI R = 0.2 and R = 0.5) and each resolution, the material
 properties are carried on markers (``--per-cell`` in every cell, ``--layout``, ``--seed``),
 moved to the grid by each scheme (viscosity with ``--averaging``, density arithmetic;
-``verification.cases.marker_materials``), the Stokes problem is solved and the errors are
+``verification.fd.marker_materials``), the Stokes problem is solved and the errors are
 measured exactly as ``fdmm verify`` does (at each variable's own staggered points; L1 = mean
 absolute error, L2 = RMS, Linf = maximum; pressure with both fields shifted to zero mean).
 The grid-defined references (``sampling="harmonic"`` and ``"point"``) are solved beside them.

@@ -65,7 +65,7 @@ def error_map(path: str | os.PathLike, record: dict, title: str) -> None:
     path : path-like
         PNG to write.
     record : dict
-        A map record of :class:`~verification.report.ReportData` ``arrays``: ``kind`` ``"fd"``
+        A map record of :class:`~verification.report.config.ReportData` ``arrays``: ``kind`` ``"fd"``
         (with ``grid``: each field at its own staggered points) or ``"fe"`` (with lattice ``x``,
         ``y``), ``num`` and ``exact`` fields (pressures compared at zero mean).
     title : str
