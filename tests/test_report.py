@@ -26,6 +26,7 @@ from fdmm.verification.report.compute import compute
 from fdmm.verification.report.document import Num, Table, build_blocks
 from fdmm.verification.report.render import check_finite, render_html, render_markdown
 from fdmm.verification.report.storage import write_data
+from fdmm.verification.report import timedep
 from fdmm.verification.report.timedep import run_thermal, thermal
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -281,7 +282,7 @@ def test_thermal_steps_on_a_model_dict():
 
 
 def test_thermal_absent_is_a_note_not_a_failure(monkeypatch):
-    monkeypatch.setattr(vr, "THERMAL_MODELS", ("no-such-thermal-model",))
+    monkeypatch.setattr(timedep, "THERMAL_MODELS", ("no-such-thermal-model",))
     rec = vr.Recorder(None)
     out, arrays = thermal(vr.ReportConfig.quick(), rec)
     assert out["models"] == [] and "no thermal model shipped" in out["skipped"]
