@@ -43,7 +43,9 @@ from skfem.element.discrete_field import DiscreteField
 from skfem.helpers import ddot, div, sym_grad
 from skfem.refdom import RefQuad
 
-from .meshes import FECase, QuadMesh, case_mesh, get_case, quadrature_errors
+from fdmm.verification.cases import Case, get
+
+from .meshes import QuadMesh, case_mesh, fe_params, quadrature_errors
 
 __all__ = ["ElementQuadP1Physical", "ElementQuadP1Mapped", "FESolution", "solve", "to_skfem_mesh"]
 
@@ -236,7 +238,7 @@ class FESolution:
 
     Attributes
     ----------
-    case : FECase
+    case : verification.cases.Case
         The benchmark.
     params : dict
         Full case parameters used.
@@ -258,7 +260,7 @@ class FESolution:
         Quadrature degree of :meth:`errors`.
     """
 
-    case: FECase
+    case: Case
     params: dict
     n: int
     conforming: bool
@@ -389,14 +391,14 @@ class FESolution:
         on_y = (np.abs(loc[1] - y0) < tol) | (np.abs(loc[1] - y1) < tol)
         sel = (on_x & (comp == 0)) | (on_y & (comp == 1))
         vals = self.u[sel]
-        if self.case.boundary == "dirichlet":
+        if self.case.boundary == "exact_velocity":
             ex = self.case.exact(loc[0, sel], loc[1, sel], **self.params)
             ref = np.where(comp[sel] == 0, ex["vx"], ex["vy"])
             vals = vals - ref
         return float(np.max(np.abs(vals))) if vals.size else 0.0
 
 
-def _boundary_dofs(basis, mesh, case: FECase):
+def _boundary_dofs(basis, mesh, case: Case):
     """DOFs to fix and their component: dict name -> (dofs, component)."""
     x0, x1, y0, y1 = case.domain
     tol = 1e-10 * max(x1 - x0, y1 - y0)
@@ -414,6 +416,36 @@ def _boundary_dofs(basis, mesh, case: FECase):
     return out
 
 
+def _materials(fc: Case, qm: QuadMesh, bu, params: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Viscosity and density at the assembly quadrature points (cell-wise viscosity on a fitted mesh)."""
+    xq = bu.mapping.F(bu.X)  # (2, nel, nq)
+    if qm.region is not None:
+        eta = np.repeat(fc.fe.region_viscosity(qm.region, **params)[:, None], xq.shape[2], axis=1)
+    else:
+        eta = fc.viscosity(xq[0], xq[1], **params)
+    rho = fc.density(xq[0], xq[1], **params)
+    return eta, rho
+
+
+def _velocity_constraints(bu, mesh, fc: Case, params: dict, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Prescribed values (``size`` DOFs) and the fixed velocity DOFs of the case's boundary condition."""
+    xfix = np.zeros(size)
+    sides = _boundary_dofs(bu, mesh, fc)
+    if fc.boundary == "free_slip":
+        fixed = np.unique(np.concatenate([sides["left"][0], sides["right"][0],
+                                          sides["bottom"][1], sides["top"][1]]))
+    elif fc.boundary == "exact_velocity":
+        cx = np.unique(np.concatenate([s[0] for s in sides.values()]))
+        cy = np.unique(np.concatenate([s[1] for s in sides.values()]))
+        loc = bu.doflocs
+        xfix[cx] = fc.exact(loc[0, cx], loc[1, cx], **params)["vx"]
+        xfix[cy] = fc.exact(loc[0, cy], loc[1, cy], **params)["vy"]
+        fixed = np.concatenate([cx, cy])
+    else:  # pragma: no cover - guarded by verification.cases.BOUNDARIES
+        raise ValueError(f"unknown boundary type {fc.boundary!r}")
+    return xfix, fixed
+
+
 def solve(case: str, n: int, conforming: bool = False, pressure: str = "physical",
           quad_degree: int = 6, error_degree: int = 10, **case_params) -> FESolution:
     """Solve a benchmark with Q2P-1 elements.
@@ -421,7 +453,7 @@ def solve(case: str, n: int, conforming: bool = False, pressure: str = "physical
     Parameters
     ----------
     case : str
-        ``"solcx"``, ``"solkz"`` or ``"solvi"``.
+        A registered case (:func:`verification.cases.available`).
     n : int
         Cells per side of the structured mesh (for ``solvi`` with
         ``conforming=True`` the resolution of
@@ -447,8 +479,8 @@ def solve(case: str, n: int, conforming: bool = False, pressure: str = "physical
     FESolution
     """
     t_start = time.perf_counter()
-    fc = get_case(case)
-    params = fc.params(**case_params)
+    fc = get(case)
+    params = fe_params(fc, **case_params)
     qm = case_mesh(fc, int(n), conforming=conforming, **params)
     mesh = to_skfem_mesh(qm)
     t_mesh = time.perf_counter()
@@ -462,12 +494,7 @@ def solve(case: str, n: int, conforming: bool = False, pressure: str = "physical
     bu = Basis(mesh, ElementVector(ElementQuad2()), intorder=quad_degree)
     bp = bu.with_element(ep)
 
-    xq = bu.mapping.F(bu.X)  # (2, nel, nq)
-    if qm.region is not None:
-        eta = np.repeat(fc.region_viscosity(qm.region, **params)[:, None], xq.shape[2], axis=1)
-    else:
-        eta = fc.viscosity(xq[0], xq[1], **params)
-    rho = fc.density(xq[0], xq[1], **params)
+    eta, rho = _materials(fc, qm, bu, params)
 
     A = asm(_viscous, bu, eta=eta)
     B = asm(_divergence, bu, bp)
@@ -477,20 +504,7 @@ def solve(case: str, n: int, conforming: bool = False, pressure: str = "physical
     K = sp.bmat([[A, B.T], [B, None]], format="csr")
     rhs = np.concatenate([f, np.zeros(npr)])
 
-    xfix = np.zeros(nu + npr)
-    sides = _boundary_dofs(bu, mesh, fc)
-    if fc.boundary == "free_slip":
-        fixed = np.unique(np.concatenate([sides["left"][0], sides["right"][0],
-                                          sides["bottom"][1], sides["top"][1]]))
-    elif fc.boundary == "dirichlet":
-        cx = np.unique(np.concatenate([s[0] for s in sides.values()]))
-        cy = np.unique(np.concatenate([s[1] for s in sides.values()]))
-        loc = bu.doflocs
-        xfix[cx] = fc.exact(loc[0, cx], loc[1, cx], **params)["vx"]
-        xfix[cy] = fc.exact(loc[0, cy], loc[1, cy], **params)["vy"]
-        fixed = np.concatenate([cx, cy])
-    else:  # pragma: no cover - guarded by the case table
-        raise ValueError(f"unknown boundary type {fc.boundary!r}")
+    xfix, fixed = _velocity_constraints(bu, mesh, fc, params, nu + npr)
     # pin the constant pressure mode of cell 0 (p = 0 there), remove the mean afterwards
     pin = nu + int(bp.element_dofs[0, 0])
     fixed = np.concatenate([fixed, [pin]])
