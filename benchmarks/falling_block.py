@@ -12,33 +12,15 @@ Run: ``python benchmarks/falling_block.py [--sizes 51 101 201] [--schemes mic sp
 from __future__ import annotations
 
 import argparse
-import time
 
-import numpy as np
-
-from fdmm.advection import velocity_at
-from fdmm.config import load_model
-from fdmm.stepping import Model
-
-YEAR = 365.25 * 24 * 3600.0
+from fdmm.config.units import YEAR
+from fdmm.verification.report.timedep import falling_block_first_step
 
 
 def first_step(model_name: str, n: int, scheme: str, per_cell: int, averaging: str):
-    cfg = load_model(model_name, overrides=[f"domain.nx={n}", f"domain.ny={n}", f"markers.per_cell={per_cell}",
-                                            f"interpolator.name={scheme}",
-                                            f"interpolator.viscosity_averaging={averaging}"]
-                     + (["interpolator.stencil=4-cell"] if scheme == "mic" else []))
-    if scheme != "mic":
-        raw = cfg.to_dict()
-        raw["interpolator"] = {"name": scheme, "viscosity_averaging": averaging}
-        cfg = load_model(raw)
-    model = Model(cfg)
-    t0 = time.perf_counter()
-    sol = model.snapshot().solution
-    dt = model.time_step(sol, None)
-    block = model.markers.fields["phase"] == cfg.material_ids["block"]
-    _, v = velocity_at(model.grid, sol.vx, sol.vy, model.markers.x[block], model.markers.y[block])
-    return dt, float(v.mean()), time.perf_counter() - t0
+    """``(dt, sinking velocity, seconds)`` of the first step (the report's own measurement)."""
+    out = falling_block_first_step(model_name, n, scheme, per_cell, averaging)
+    return out["dt_s"], out["v_sink_m_s"], out["wall_s"]
 
 
 def main() -> None:

@@ -48,9 +48,7 @@ def falling_block_first_step(model_name: str, n: int, scheme: str, per_cell: int
         raw["interpolator"]["stencil"] = "4-cell"
     cfg = load_model(raw)
     model = Model(cfg)
-    fields = model.grid_fields(model.marker_properties())
-    sol = model.stokes.solve(fields["eta_s"], fields["eta_n"], fields["rho_vx"], fields["rho_vy"],
-                             cfg.physics.gravity)
+    sol = model.snapshot().solution
     dt = model.time_step(sol, None)
     block = model.markers.fields["phase"] == cfg.material_ids["block"]
     _, v = velocity_at(model.grid, sol.vx, sol.vy, model.markers.x[block], model.markers.y[block])
@@ -147,8 +145,8 @@ def run_thermal(source, steps: int, max_nodes: int | None = None) -> tuple[dict,
     for _ in range(int(steps)):
         r = model.advance()
         if T0 is None:
-            T0 = np.array(r.grid_fields["T"], dtype=float)
-        T = np.array(r.grid_fields["T_new"], dtype=float)
+            T0 = np.array(r.fields.T, dtype=float)
+        T = np.array(r.fields.T_new, dtype=float)
         rows.append({k: float(v) for k, v in r.row.items() if isinstance(v, (int, float, np.floating, np.integer))})
         if not np.all(np.isfinite(T)):
             raise FloatingPointError(f"{cfg.model.name}: non-finite temperature at step {model.step}")
