@@ -40,6 +40,7 @@ import scipy.sparse as sp
 from fdmm import linalg
 from fdmm.boundary import SIDES, VelocityBCs
 from fdmm.grid import Grid, as_field
+from fdmm.stokes_sparse import Numbering, Pattern, Triplets
 
 
 class StokesInputError(ValueError):
@@ -71,120 +72,6 @@ def density_at_velocity_points(grid: Grid, rho_nodes: np.ndarray) -> tuple[np.nd
     return 0.5 * (r[1:, :] + r[:-1, :]), 0.5 * (r[:, 1:] + r[:, :-1])
 
 
-# -------------------------------------------------------------------- numbering
-@dataclass(frozen=True)
-class _Numbering:
-    """Global unknown numbers: -1 where the value is fixed (Dirichlet) or eliminated."""
-
-    vx: np.ndarray  # (ny-1, nx)
-    vy: np.ndarray  # (ny, nx-1)
-    p: np.ndarray   # (ny-1, nx-1)
-    n: int
-    ref_cell: tuple[int, int]
-
-    @classmethod
-    def build(cls, grid: Grid, ref_cell: tuple[int, int]) -> "_Numbering":
-        nx, ny = grid.nx, grid.ny
-        vx = -np.ones((ny - 1, nx), dtype=np.int64)
-        vy = -np.ones((ny, nx - 1), dtype=np.int64)
-        p = -np.ones((ny - 1, nx - 1), dtype=np.int64)
-        nvx = (ny - 1) * (nx - 2)
-        nvy = (ny - 2) * (nx - 1)
-        vx[:, 1:-1] = np.arange(nvx).reshape(ny - 1, nx - 2)
-        vy[1:-1, :] = nvx + np.arange(nvy).reshape(ny - 2, nx - 1)
-        mask = np.ones(p.shape, dtype=bool)
-        mask[ref_cell[1], ref_cell[0]] = False
-        p[mask] = nvx + nvy + np.arange(mask.sum())
-        return cls(vx, vy, p, int(nvx + nvy + mask.sum()), ref_cell)
-
-
-# ------------------------------------------------------------------- assembly
-class _Triplets:
-    """Collects matrix entries and right-hand-side contributions, resolving ghosts and fixed values."""
-
-    def __init__(self, num: _Numbering, fixed: dict[str, np.ndarray], ghosts: dict[str, Any]):
-        self.num = num
-        self.fixed = fixed
-        self.ghosts = ghosts
-        self.rows: list[np.ndarray] = []
-        self.cols: list[np.ndarray] = []
-        self.vals: list[np.ndarray] = []
-        self.rhs = np.zeros(num.n)
-
-    def add(self, rows: np.ndarray, field_name: str, ix: np.ndarray, iy: np.ndarray, coef) -> None:
-        """Add ``coef * field[iy, ix]`` to equations ``rows``; out-of-range indices are ghosts."""
-        ix = np.asarray(ix, dtype=np.int64).copy()
-        iy = np.asarray(iy, dtype=np.int64).copy()
-        coef = np.broadcast_to(np.asarray(coef, dtype=float), rows.shape)
-        sign = np.ones(rows.shape)
-        const = np.zeros(rows.shape)
-        ids_arr = getattr(self.num, field_name)
-        if field_name == "vx":  # ghosts below the bottom and above the top
-            for side, bad, mirror in (("bottom", iy < 0, 0), ("top", iy > ids_arr.shape[0] - 1, ids_arr.shape[0] - 1)):
-                if bad.any():
-                    s, c = self.ghosts[side]
-                    iy[bad] = mirror
-                    sign[bad] = s
-                    const[bad] = c[ix[bad]]
-        elif field_name == "vy":  # ghosts left of the left and right of the right side
-            for side, bad, mirror in (("left", ix < 0, 0), ("right", ix > ids_arr.shape[1] - 1, ids_arr.shape[1] - 1)):
-                if bad.any():
-                    s, c = self.ghosts[side]
-                    ix[bad] = mirror
-                    sign[bad] = s
-                    const[bad] = c[iy[bad]]
-        ids = ids_arr[iy, ix]
-        known = ids < 0
-        if field_name in self.fixed and known.any():
-            const[known] += sign[known] * self.fixed[field_name][iy[known], ix[known]]
-        unknown = ~known
-        self.rows.append(rows[unknown])
-        self.cols.append(ids[unknown])
-        self.vals.append((coef * sign)[unknown])
-        # Known parts move to the right-hand side.
-        np.subtract.at(self.rhs, rows, coef * const)
-
-    def source(self, rows: np.ndarray, values: np.ndarray) -> None:
-        """Add ``values`` to the right-hand side of ``rows``."""
-        np.add.at(self.rhs, rows, values)
-
-
-@dataclass
-class _Pattern:
-    """Cached COO -> CSR map for a fixed sparsity pattern."""
-
-    rows: np.ndarray
-    cols: np.ndarray
-    inverse: np.ndarray
-    indptr: np.ndarray
-    indices: np.ndarray
-    n: int
-    entry_rows: np.ndarray
-
-    @classmethod
-    def build(cls, rows: np.ndarray, cols: np.ndarray, n: int) -> "_Pattern":
-        key = rows * n + cols
-        order = np.argsort(key, kind="stable")  # radix sort for integer keys: several times faster than unique
-        sorted_key = key[order]
-        first = np.empty(key.size, dtype=bool)
-        first[0] = True
-        np.not_equal(sorted_key[1:], sorted_key[:-1], out=first[1:])
-        inverse = np.empty(key.size, dtype=np.int64)
-        inverse[order] = np.cumsum(first) - 1
-        kept = order[first]
-        indptr = np.zeros(n + 1, dtype=np.int64)
-        np.cumsum(np.bincount(rows[kept], minlength=n), out=indptr[1:])
-        return cls(rows, cols, inverse, indptr, cols[kept].astype(np.int32), n, rows[kept])
-
-    def matches(self, rows: np.ndarray, cols: np.ndarray) -> bool:
-        return (rows.shape == self.rows.shape and np.array_equal(rows, self.rows)
-                and np.array_equal(cols, self.cols))
-
-    def matrix(self, vals: np.ndarray) -> sp.csr_matrix:
-        data = np.bincount(self.inverse, weights=vals, minlength=self.indices.size)
-        return sp.csr_matrix((data, self.indices, self.indptr.astype(np.int32)), shape=(self.n, self.n))
-
-
 @dataclass
 class StokesSystem:
     """An assembled, scaled Stokes system ``A x = b`` and what is needed to unpack ``x``.
@@ -202,7 +89,7 @@ class StokesSystem:
     matrix: sp.csr_matrix
     rhs: np.ndarray
     kcont: float
-    numbering: _Numbering
+    numbering: Numbering
     fixed: dict[str, np.ndarray]
     pressure: Any
     flux_imbalance: float = 0.0
@@ -358,10 +245,10 @@ class StokesAssembler:
         if not isinstance(self.bcs, VelocityBCs):
             raise StokesInputError(f"bcs must be a VelocityBCs, got {type(self.bcs).__name__}")
         self.pressure, ref_cell, self.p_ref = _parse_pressure(grid, pressure)
-        self.numbering = _Numbering.build(grid, ref_cell)
+        self.numbering = Numbering.build(grid, ref_cell)
         #: Largest tolerated relative net boundary outflow for prescribed velocities.
         self.max_flux_imbalance = 1e-2
-        self._pattern: _Pattern | None = None
+        self._pattern: Pattern | None = None
 
     # -- boundary data --------------------------------------------------------
     def _boundary_data(self, t: float = 0.0):
@@ -413,7 +300,33 @@ class StokesAssembler:
         StokesSystem
         """
         g = self.grid
-        nx, ny, dx, dy = g.nx, g.ny, g.dx, g.dy
+        eta_s, eta_n, rho_vx, rho_vy, gx, gy, fx, fy = self._checked_inputs(eta_s, eta_n, rho_vx, rho_vy,
+                                                                             gravity, fx, fy)
+        kcont = 2.0 * min(eta_s.min(), eta_n.min()) / (g.dx + g.dy)
+        num = self.numbering
+        fvx, fvy, ghosts, flux, flux_scale = self._boundary_data()
+        fp = np.zeros(g.shape("centres"))
+        if self.pressure == "cell":
+            ix, iy = num.ref_cell
+            fp[iy, ix] = self.p_ref / kcont
+        fixed = {"vx": fvx, "vy": fvy, "p": fp}
+        T = Triplets(num, fixed, ghosts)
+        self._x_momentum(T, eta_s, eta_n, kcont, -rho_vx * gx - fx)
+        self._y_momentum(T, eta_s, eta_n, kcont, -rho_vy * gy - fy)
+        self._continuity(T, kcont, flux)
+
+        rows = np.concatenate(T.rows)
+        cols = np.concatenate(T.cols)
+        vals = np.concatenate(T.vals)
+        if self._pattern is None or not self._pattern.matches(rows, cols):
+            self._pattern = Pattern.build(rows, cols, num.n)
+        A = self._pattern.matrix(vals)
+        return StokesSystem(g, A, T.rhs, kcont, num, fixed, self.pressure,
+                            flux / flux_scale if flux_scale > 0 else 0.0, self._pattern.entry_rows)
+
+    def _checked_inputs(self, eta_s, eta_n, rho_vx, rho_vy, gravity, fx, fy) -> tuple:
+        """The arguments of :meth:`assemble` as validated float arrays (and ``gx, gy`` floats)."""
+        g = self.grid
         eta_s = _check_field(g, "eta_s (shear viscosity at nodes)", eta_s, "nodes", positive=True)
         eta_n = _check_field(g, "eta_n (normal viscosity at cell centres)", eta_n, "centres", positive=True)
         rho_vx = _check_field(g, "rho_vx (density at vx points)", rho_vx, "vx", positive=False)
@@ -426,19 +339,13 @@ class StokesAssembler:
             raise StokesInputError(f"gravity must be finite, got {gravity!r}")
         fx = np.zeros(g.shape("vx")) if fx is None else _check_field(g, "fx (body force at vx points)", fx, "vx", False)
         fy = np.zeros(g.shape("vy")) if fy is None else _check_field(g, "fy (body force at vy points)", fy, "vy", False)
+        return eta_s, eta_n, rho_vx, rho_vy, gx, gy, fx, fy
 
-        kcont = 2.0 * min(eta_s.min(), eta_n.min()) / (dx + dy)
-        num = self.numbering
-        fvx, fvy, ghosts, flux, flux_scale = self._boundary_data()
-        fp = np.zeros(g.shape("centres"))
-        if self.pressure == "cell":
-            ix, iy = num.ref_cell
-            fp[iy, ix] = self.p_ref / kcont
-        fixed = {"vx": fvx, "vy": fvy, "p": fp}
-        T = _Triplets(num, fixed, ghosts)
-
-        # x-momentum at interior vx points (ix = 1..nx-2, iy = 0..ny-2).
-        IY, IX = np.meshgrid(np.arange(ny - 1), np.arange(1, nx - 1), indexing="ij")
+    def _x_momentum(self, T: Triplets, eta_s, eta_n, kcont: float, source: np.ndarray) -> None:
+        """x-momentum rows at the interior vx points (ix = 1..nx-2, iy = 0..ny-2); ``source`` at every vx point."""
+        g, num = self.grid, self.numbering
+        dx, dy = g.dx, g.dy
+        IY, IX = np.meshgrid(np.arange(g.ny - 1), np.arange(1, g.nx - 1), indexing="ij")
         IX, IY = IX.ravel(), IY.ravel()
         r = num.vx[IY, IX]
         eR, eL = eta_n[IY, IX], eta_n[IY, IX - 1]
@@ -454,10 +361,13 @@ class StokesAssembler:
         T.add(r, "vy", IX - 1, IY, eB / (dx * dy))
         T.add(r, "p", IX, IY, -kcont / dx)
         T.add(r, "p", IX - 1, IY, kcont / dx)
-        T.source(r, -rho_vx[IY, IX] * gx - fx[IY, IX])
+        T.source(r, source[IY, IX])
 
-        # y-momentum at interior vy points (ix = 0..nx-2, iy = 1..ny-2).
-        IY, IX = np.meshgrid(np.arange(1, ny - 1), np.arange(nx - 1), indexing="ij")
+    def _y_momentum(self, T: Triplets, eta_s, eta_n, kcont: float, source: np.ndarray) -> None:
+        """y-momentum rows at the interior vy points (ix = 0..nx-2, iy = 1..ny-2); ``source`` at every vy point."""
+        g, num = self.grid, self.numbering
+        dx, dy = g.dx, g.dy
+        IY, IX = np.meshgrid(np.arange(1, g.ny - 1), np.arange(g.nx - 1), indexing="ij")
         IX, IY = IX.ravel(), IY.ravel()
         r = num.vy[IY, IX]
         eT, eB = eta_n[IY, IX], eta_n[IY - 1, IX]
@@ -473,31 +383,24 @@ class StokesAssembler:
         T.add(r, "vx", IX, IY - 1, eL / (dx * dy))
         T.add(r, "p", IX, IY, -kcont / dy)
         T.add(r, "p", IX, IY - 1, kcont / dy)
-        T.source(r, -rho_vy[IY, IX] * gy - fy[IY, IX])
+        T.source(r, source[IY, IX])
 
-        # Continuity at every cell but the eliminated reference cell, scaled by kcont.
-        IY, IX = np.meshgrid(np.arange(ny - 1), np.arange(nx - 1), indexing="ij")
+    def _continuity(self, T: Triplets, kcont: float, flux: float) -> None:
+        """Continuity rows at every cell but the eliminated reference cell, scaled by ``kcont``."""
+        g, num = self.grid, self.numbering
+        IY, IX = np.meshgrid(np.arange(g.ny - 1), np.arange(g.nx - 1), indexing="ij")
         IX, IY = IX.ravel(), IY.ravel()
         r = num.p[IY, IX]
         keep = r >= 0
         IX, IY, r = IX[keep], IY[keep], r[keep]
-        T.add(r, "vx", IX + 1, IY, kcont / dx)
-        T.add(r, "vx", IX, IY, -kcont / dx)
-        T.add(r, "vy", IX, IY + 1, kcont / dy)
-        T.add(r, "vy", IX, IY, -kcont / dy)
+        T.add(r, "vx", IX + 1, IY, kcont / g.dx)
+        T.add(r, "vx", IX, IY, -kcont / g.dx)
+        T.add(r, "vy", IX, IY + 1, kcont / g.dy)
+        T.add(r, "vy", IX, IY, -kcont / g.dy)
         if flux != 0.0:
             # A small imbalance (a balanced field sampled at face midpoints) is spread evenly over the
             # cells, as a zero-mean pressure constraint would do, instead of piling up in the reference cell.
             T.source(r, np.full(r.shape, kcont * flux / (g.lx * g.ly)))
-
-        rows = np.concatenate(T.rows)
-        cols = np.concatenate(T.cols)
-        vals = np.concatenate(T.vals)
-        if self._pattern is None or not self._pattern.matches(rows, cols):
-            self._pattern = _Pattern.build(rows, cols, num.n)
-        A = self._pattern.matrix(vals)
-        return StokesSystem(g, A, T.rhs, kcont, num, fixed, self.pressure,
-                            flux / flux_scale if flux_scale > 0 else 0.0, self._pattern.entry_rows)
 
 
 class StokesSolver:
