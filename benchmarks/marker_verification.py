@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from fdmm import interpolators
-from fdmm.interpolators.base import EmptySupportError
+from fdmm.interpolators.errors import EmptySupportError
 from fdmm.verification.cases import get_case, marker_materials, observed_orders, run_case
 
 DEFAULT_CASES = ["solkz", "solcx", "solvi-0.2", "solvi-0.5"]

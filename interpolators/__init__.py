@@ -25,7 +25,8 @@ import warnings
 from importlib.metadata import entry_points
 from typing import Any, Mapping
 
-from fdmm.interpolators.base import Interpolator, InterpolatorError
+from fdmm.interpolators.base import Interpolator
+from fdmm.interpolators.errors import InterpolatorError
 
 #: Entry-point group searched for third-party schemes.
 ENTRY_POINT_GROUP = "fdmm.interpolators"
@@ -222,7 +223,7 @@ def create(name: str, params: Mapping[str, Any] | None = None) -> Interpolator:
     ------
     UnknownInterpolatorError
         Unknown ``name`` (lists the valid ones).
-    interpolators.base.ParameterError
+    interpolators.errors.ParameterError
         Unknown parameter key (lists the allowed ones) or invalid value.
     """
     return get(name).from_config(params)
@@ -255,19 +256,4 @@ def parameter_problems(name: str, params: Mapping[str, Any] | None = None) -> li
         close = difflib.get_close_matches(str(name), _ordered(), n=1, cutoff=0.6)
         hint = f"; did you mean {close[0]!r}?" if close else ""
         return [("name", f"unknown interpolator {name!r}{hint} (available: {', '.join(_ordered())})")]
-    cls = _registry[name]
-    allowed = list(cls.Parameters.defaults())
-    params = dict(params or {})
-    problems = []
-    for key in params:
-        if key not in allowed:
-            close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            problems.append((key, f"unknown parameter {key!r} of interpolator {name!r}{hint} "
-                                  f"(allowed: {', '.join(allowed)})"))
-    known = {k: v for k, v in params.items() if k in allowed}
-    try:
-        cls.Parameters.from_mapping(known, name)
-    except InterpolatorError as exc:
-        problems.append(("", str(exc)))
-    return problems
+    return _registry[name].Parameters.problems(params, name)

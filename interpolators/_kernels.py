@@ -5,14 +5,21 @@ Two kinds live here:
 * ordinary ``@njit(cache=True)`` helpers (value checks, permutation, nearest
   marker search, NaN counting);
 * **loop templates** compiled with ``inline="always"``: :func:`sph_to_grid`,
-  :func:`sph_to_markers`, :func:`sph_to_markers_4x4` (and its
-  :func:`sph_to_markers_4x4_separable` form for the Gaussian) take the kernel profile as a
-  function of ``q^2`` (``shape2``; the Gaussian then needs no square root). Each SPH
-  scheme module wraps them in its own ``@njit(parallel=True, cache=True)`` entry
-  point that passes its shape function, so numba inlines the loop *and* the kernel
-  into one specialised, cacheable function per scheme. (Passing a jitted function
-  as an argument to a cached function, or closing over one, defeats numba's
-  on-disk cache: the dispatcher's identity is part of the cache key.)
+  :func:`sph_to_markers`, :func:`sph_to_markers_4x4` (and its row-wise and
+  :func:`sph_to_markers_4x4_separable` forms) take the kernel profile as a function of
+  ``q^2`` (``shape2``; the Gaussian then needs no square root).
+  :func:`sph_entry_points` wraps them, for one scheme's profile, in the scheme's three
+  ``@njit(parallel=True, cache=True)`` entry points, so numba inlines the loop *and*
+  the kernel into one specialised, cacheable function per scheme and direction.
+
+The profile handed to :func:`sph_entry_points` must be a plain Python function made
+jitable with :func:`numba.extending.register_jitable` (``inline="always"``), not an
+``@njit`` dispatcher: the entry points close over it, numba's on-disk cache keys a
+closure by its pickled cell contents, and a plain module-level function pickles by
+reference (the same bytes in every process) while a dispatcher pickles with a
+per-process identity (the cache would never hit). Numba checks a cached entry point
+against the time stamp of *this* file only: after editing a scheme's profile, delete
+``interpolators/__pycache__/_kernels.sph_entry_points*`` (or touch this file).
 
 Gather, not scatter: every grid point loops over the markers of the index cells
 covering its support (:class:`fdmm.markers.CellIndex`, row-major index cells, so
@@ -28,6 +35,7 @@ always an integer (``refine`` is even or the location is ``nodes``).
 from __future__ import annotations
 
 import math
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 from numba import njit, prange
@@ -309,6 +317,72 @@ def sph_to_markers_4x4_separable(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, 
             sw += (w0 + w1) + (w2 + w3)
             swf += (w0 * ff[r] + w1 * ff[r + 1]) + (w2 * ff[r + 2] + w3 * ff[r + 3])
         out[m] = swf / sw if sw > 0.0 else np.nan
+
+
+class SPHEntryPoints(NamedTuple):
+    """The three compiled entry points of one SPH scheme (see :func:`sph_entry_points`).
+
+    Attributes
+    ----------
+    to_grid : numba dispatcher
+        ``(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, radius, rbx, rby,
+        inv_h2, fx, fy, out, wsum)``: :func:`sph_to_grid`.
+    to_markers : numba dispatcher
+        ``(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, out)``: :func:`sph_to_markers`.
+    to_markers_4x4 : numba dispatcher
+        Same arguments, the fixed 4 x 4 stencil (``radius <= 2 min(dx, dy)``).
+    """
+
+    to_grid: Any
+    to_markers: Any
+    to_markers_4x4: Any
+
+
+def sph_entry_points(shape2: Callable[[float], float], stencil_4x4: str = "block") -> SPHEntryPoints:
+    """Compile-on-first-call, cached entry points of an SPH scheme with profile ``shape2(q^2)``.
+
+    Parameters
+    ----------
+    shape2 : function
+        The un-normalised profile as a function of ``q^2``: a plain Python function
+        decorated with ``numba.extending.register_jitable(inline="always")`` (see the
+        module docstring for why not an ``@njit`` one).
+    stencil_4x4 : {"block", "rows", "separable"}
+        The form of the fixed 4 x 4 to-markers loop: :func:`sph_to_markers_4x4`,
+        :func:`sph_to_markers_4x4_rows` or :func:`sph_to_markers_4x4_separable`
+        (whichever LLVM vectorises best for the profile).
+
+    Returns
+    -------
+    SPHEntryPoints
+    """
+
+    @njit(parallel=True, cache=True, fastmath=FASTMATH)
+    def to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, radius, rbx, rby, inv_h2, fx, fy,
+                out, wsum):
+        sph_to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, radius, rbx, rby, inv_h2,
+                    shape2, fx, fy, out, wsum)
+
+    @njit(parallel=True, cache=True, fastmath=FASTMATH)
+    def to_markers(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, out):
+        sph_to_markers(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, shape2, out)
+
+    # One definition per loop form: a closure over the chosen template (a dispatcher) would not cache.
+    if stencil_4x4 == "block":
+        @njit(parallel=True, cache=True, fastmath=FASTMATH)
+        def to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, out):
+            sph_to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, shape2, out)
+    elif stencil_4x4 == "rows":
+        @njit(parallel=True, cache=True, fastmath=FASTMATH)
+        def to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, out):
+            sph_to_markers_4x4_rows(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, shape2, out)
+    elif stencil_4x4 == "separable":
+        @njit(parallel=True, cache=True, fastmath=FASTMATH)
+        def to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, out):
+            sph_to_markers_4x4_separable(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, shape2, out)
+    else:
+        raise ValueError(f"unknown 4 x 4 stencil form {stencil_4x4!r}; allowed: 'block', 'rows', 'separable'")
+    return SPHEntryPoints(to_grid, to_markers, to_markers_4x4)
 
 
 # ----------------------------------------------------------------------------

@@ -1,8 +1,8 @@
 """The interpolator interface: markers <-> grid for one scheme.
 
 An interpolator is a small validating front around numba kernels. Subclasses set
-``name``, ``description`` and a :class:`InterpolatorParameters` dataclass
-``Parameters``, and implement two hooks:
+``name``, ``description`` and a parameters dataclass ``Parameters`` (an
+:class:`~fdmm.interpolators.parameters.InterpolatorParameters`), and implement two hooks:
 
 * ``_gather(xs, ys, vs, index, grid, location, averaging, out, wsum)``: given the
   markers in cell-index order (``vs`` already transformed for the averaging: 1/v for
@@ -22,7 +22,8 @@ weights ``w_i / sum w``:
 * harmonic: ``1 / (sum w / v / sum w)``;
 * geometric: ``exp(sum w log v / sum w)``.
 
-Empty support: a grid point that no marker reaches raises :class:`EmptySupportError`
+Empty support: a grid point that no marker reaches raises
+:class:`~fdmm.interpolators.errors.EmptySupportError`
 naming the location, the point index ``(ix, iy)`` and its coordinates (the
 default, ``empty="error"``), or, with ``empty="nearest"``, takes the value of the
 nearest marker. Filled points are counted in ``diagnostics["empty_filled"]`` and
@@ -33,16 +34,15 @@ same with the nearest grid point (``"empty_markers_filled"``, ``"empty_markers"`
 from __future__ import annotations
 
 import dataclasses
-import math
-import types
-import typing
-from typing import Any, ClassVar, Literal, Mapping
+from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
 from fdmm.grid import LOCATIONS, Grid
 from fdmm.markers import CellIndex, Markers
 from fdmm.interpolators import _kernels
+from fdmm.interpolators.errors import EmptySupportError, InterpolatorError, ParameterError
+from fdmm.interpolators.parameters import InterpolatorParameters
 
 #: Averaging names accepted by :meth:`Interpolator.to_grid`.
 AVERAGINGS: tuple[str, ...] = ("arithmetic", "harmonic", "geometric")
@@ -52,169 +52,6 @@ EMPTY_POLICIES: tuple[str, ...] = ("error", "nearest")
 
 #: Index cells per grid cell used by the interpolators (every location's points on index-cell corners).
 INDEX_REFINE = 2
-
-
-class InterpolatorError(ValueError):
-    """Base class of interpolation errors (invalid input, parameters, empty support)."""
-
-
-class ParameterError(InterpolatorError):
-    """An invalid interpolator parameter (unknown key, wrong type or value)."""
-
-
-class EmptySupportError(InterpolatorError):
-    """A grid point that no marker reaches (or a marker that no grid point reaches).
-
-    Attributes
-    ----------
-    location : str
-        Grid location.
-    ix, iy : int or None
-        Index of the first empty grid point (None for markers).
-    marker : int or None
-        Storage index of the first empty marker (None for grid points).
-    x, y : float
-        Coordinates of that point or marker.
-    count : int
-        Number of empty points (or markers).
-    """
-
-    def __init__(self, message: str, *, location: str, x: float, y: float, count: int,
-                 ix: int | None = None, iy: int | None = None, marker: int | None = None) -> None:
-        super().__init__(message)
-        self.location = location
-        self.ix = ix
-        self.iy = iy
-        self.marker = marker
-        self.x = x
-        self.y = y
-        self.count = count
-
-
-# ----------------------------------------------------------------------------
-# parameters
-# ----------------------------------------------------------------------------
-def _choices(tp) -> tuple | None:
-    if typing.get_origin(tp) is Literal:
-        return typing.get_args(tp)
-    return None
-
-
-def _coerce(name: str, value: Any, tp) -> Any:
-    """Check/convert one parameter value against its annotation."""
-    where = f"parameter {name!r}"
-    choices = _choices(tp)
-    if choices is not None:
-        if value not in choices:
-            raise ParameterError(f"{where} must be one of {', '.join(map(repr, choices))}; got {value!r}")
-        return value
-    if typing.get_origin(tp) in (typing.Union, types.UnionType):
-        args = typing.get_args(tp)
-        if value is None and type(None) in args:
-            return None
-        tp = next(a for a in args if a is not type(None))
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-            raise ParameterError(f"{where} must be a number, got {value!r}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise ParameterError(f"{where} must be finite, got {value!r}")
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-            raise ParameterError(f"{where} must be an integer, got {value!r}")
-        return int(value)
-    if tp is bool:
-        if not isinstance(value, (bool, np.bool_)):
-            raise ParameterError(f"{where} must be true or false, got {value!r}")
-        return bool(value)
-    if tp is str:
-        if not isinstance(value, str):
-            raise ParameterError(f"{where} must be a string, got {value!r}")
-        return value
-    return value
-
-
-@dataclasses.dataclass(frozen=True)
-class InterpolatorParameters:
-    """Parameters common to every scheme; subclass (as a frozen dataclass) to add more.
-
-    Give each field a default and, optionally, ``metadata={"doc": "..."}`` (shown by
-    :func:`interpolators.describe`). Annotations drive validation: ``float``, ``int``,
-    ``bool``, ``str`` and ``Literal[...]`` choices are checked; override
-    :meth:`validate` for ranges.
-
-    Attributes
-    ----------
-    empty : {"error", "nearest"}
-        What to do with a grid point no marker reaches: raise
-        :class:`EmptySupportError` (default) or take the nearest marker's value.
-    """
-
-    empty: Literal["error", "nearest"] = dataclasses.field(
-        default="error",
-        metadata={"doc": "grid point with no marker in its support: 'error' raises, "
-                         "'nearest' copies the nearest marker (counted in diagnostics['empty_filled'])"})
-
-    def __post_init__(self) -> None:
-        hints = typing.get_type_hints(type(self))
-        for f in dataclasses.fields(self):
-            value = _coerce(f.name, getattr(self, f.name), hints.get(f.name))
-            object.__setattr__(self, f.name, value)
-        self.validate()
-
-    def validate(self) -> None:
-        """Check ranges; raise :class:`ParameterError` naming the parameter. Override to extend."""
-
-    @classmethod
-    def from_mapping(cls, section: Mapping[str, Any] | None, scheme: str = "") -> "InterpolatorParameters":
-        """Build from a model-file section, rejecting unknown keys.
-
-        Parameters
-        ----------
-        section : mapping or None
-            Parameter name -> value (e.g. a parsed TOML table).
-        scheme : str, optional
-            Scheme name for error messages.
-
-        Raises
-        ------
-        ParameterError
-            Naming an unknown key and listing the allowed ones, or a bad value.
-        """
-        section = dict(section or {})
-        allowed = [f.name for f in dataclasses.fields(cls)]
-        unknown = [k for k in section if k not in allowed]
-        if unknown:
-            who = f" for interpolator {scheme!r}" if scheme else ""
-            raise ParameterError(f"unknown parameter {unknown[0]!r}{who}; allowed: {', '.join(allowed)}")
-        try:
-            return cls(**section)
-        except ParameterError as exc:
-            if scheme:
-                raise ParameterError(f"interpolator {scheme!r}: {exc}") from None
-            raise
-
-    @classmethod
-    def defaults(cls) -> dict[str, Any]:
-        """Parameter name -> default value."""
-        return {f.name: f.default for f in dataclasses.fields(cls)}
-
-    @classmethod
-    def info(cls) -> dict[str, dict[str, Any]]:
-        """Parameter name -> ``{"default", "type", "choices", "doc"}`` (for docs and the CLI)."""
-        hints = typing.get_type_hints(cls)
-        out = {}
-        for f in dataclasses.fields(cls):
-            tp = hints.get(f.name)
-            choices = _choices(tp)
-            out[f.name] = {
-                "default": f.default,
-                "type": "choice" if choices else getattr(tp, "__name__", str(tp)),
-                "choices": list(choices) if choices else None,
-                "doc": f.metadata.get("doc", ""),
-            }
-        return out
 
 
 # ----------------------------------------------------------------------------
@@ -561,127 +398,3 @@ class Interpolator:
                      out: np.ndarray) -> None:
         """Kernel hook: field values at the markers into ``out`` (NaN where no point is in reach)."""
         raise NotImplementedError(f"{type(self).__name__} does not implement _interpolate")
-
-
-# ----------------------------------------------------------------------------
-# the SPH family
-# ----------------------------------------------------------------------------
-@dataclasses.dataclass(frozen=True)
-class SPHParameters(InterpolatorParameters):
-    """Parameters of the ``sph-*`` schemes.
-
-    Attributes
-    ----------
-    h_factor : float
-        To grid: smoothing length ``h = h_factor * max(dx, dy)``. Default 0.5: the compact
-        kernels reach ``2h = max(dx, dy)``, the half-width of the 4-cell MIC stencil.
-    h_factor_markers : float
-        To markers: ``h_m = h_factor_markers * max(dx, dy)``. Default 1: support
-        ``2 max(dx, dy)``. With a support of one spacing, Shepard interpolation from a
-        lattice has flat spots at the points and is only first order; from about
-        ``h_m = dx`` on, the lattice sums approximate the kernel's vanishing first
-        moment and the interpolation is second order in the interior.
-    boundary : {"symmetric", "truncated"}
-        To grid, points closer to a wall than the support radius ``R`` (the first rows of
-        centres, vx or vy points): ``"symmetric"`` (default) shrinks the support along that
-        axis to the distance ``d`` to the wall (the kernel of ``(dx, dy R / d)``), so it
-        stays symmetric about the point and inside the domain; ``"truncated"`` cuts the
-        disc at the wall (one-sided: a linear field's Shepard mean is biased toward the
-        interior, e.g. ``0.021 dy |grad|`` for ``sph-cubic`` at the first row of centres).
-        Points on a wall keep the one-sided support either way.
-    """
-
-    h_factor: float = dataclasses.field(
-        default=0.5, metadata={"doc": "to grid: smoothing length h = h_factor * max(dx, dy); support radius 2h"})
-    h_factor_markers: float = dataclasses.field(
-        default=1.0, metadata={"doc": "to markers: smoothing length h = h_factor_markers * max(dx, dy)"})
-    boundary: Literal["symmetric", "truncated"] = dataclasses.field(
-        default="symmetric",
-        metadata={"doc": "to grid, next to a wall: 'symmetric' shrinks the support along that axis to the "
-                         "distance to the wall (unbiased for linear fields); 'truncated' cuts the disc at the "
-                         "wall (one-sided, biased toward the interior)"})
-
-    def validate(self) -> None:
-        super().validate()
-        for name in ("h_factor", "h_factor_markers"):
-            if not getattr(self, name) > 0.0:
-                raise ParameterError(f"parameter {name!r} must be positive, got {getattr(self, name)!r}")
-
-
-class SPHInterpolator(Interpolator):
-    """Shepard-normalised SPH kernel interpolation (the shared front of the ``sph-*`` schemes).
-
-    To grid: ``v(x_p) = sum_i W(|x_p - x_i|, h) v_i / sum_i W(|x_p - x_i|, h)`` over the
-    markers within the support radius ``R`` of the point. To markers: the same sum over
-    grid points. Subclasses provide the profile ``f(q)`` (``shape``: one Python function
-    that runs on NumPy arrays and is compiled by numba into the scheme's entry points
-    ``_to_grid_kernel``, ``_to_markers_kernel``, ``_to_markers_4x4_kernel``), the 2-D
-    constant ``a_D h^2`` (``normalisation``) and the support ``q_max = R / h``.
-    """
-
-    Parameters: ClassVar[type[InterpolatorParameters]] = SPHParameters
-
-    #: numba entry points ``(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy,
-    #: radius, rbx, rby, inv_h2, fx, fy, out, wsum)`` (``fx, fy``: :func:`wall_scales`) and (twice: general, and fixed 4 x 4 stencil
-    #: for ``R <= 2 min(dx, dy)``) ``(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2,
-    #: out)``, ``inv_h2 = 1 / h^2``; set by each scheme module.
-    _to_grid_kernel: ClassVar[Any] = None
-    _to_markers_kernel: ClassVar[Any] = None
-    _to_markers_4x4_kernel: ClassVar[Any] = None
-
-    @staticmethod
-    def shape(q: np.ndarray) -> np.ndarray:
-        """Un-normalised kernel profile ``f(q)``, ``q = r / h``, valid for ``0 <= q <= q_max``."""
-        raise NotImplementedError
-
-    def support_q(self) -> float:
-        """Support radius in units of ``h`` (2 for the compact kernels)."""
-        return 2.0
-
-    def normalisation(self) -> float:
-        """2-D constant ``a_D h^2``: ``W(r, h) = a_D f(r / h)`` integrates to 1 over the plane."""
-        raise NotImplementedError
-
-    def smoothing_length(self, grid: Grid) -> float:
-        """To grid: ``h = h_factor * max(dx, dy)``."""
-        return self.params.h_factor * max(grid.dx, grid.dy)
-
-    def smoothing_length_markers(self, grid: Grid) -> float:
-        """To markers: ``h_m = h_factor_markers * max(dx, dy)``."""
-        return self.params.h_factor_markers * max(grid.dx, grid.dy)
-
-    def support_radius(self, grid: Grid) -> float:
-        """To-grid support radius ``R = q_max * h``."""
-        return self.support_q() * self.smoothing_length(grid)
-
-    def kernel(self, r, h: float) -> np.ndarray:
-        """Normalised 2-D kernel ``W(r, h) = a_D f(r / h)`` for ``r < q_max h``, else 0."""
-        q = np.asarray(r, dtype=float) / h
-        return np.where(q < self.support_q(), self.normalisation() / h**2 * self.shape(q), 0.0)
-
-    def _setup(self) -> None:
-        cls = type(self)
-        if None in (cls._to_grid_kernel, cls._to_markers_kernel, cls._to_markers_4x4_kernel):
-            raise NotImplementedError(f"{cls.__name__} must set _to_grid_kernel, _to_markers_kernel and "
-                                      f"_to_markers_4x4_kernel")
-        self._grid_fn = cls._to_grid_kernel
-        self._marker_fn = cls._to_markers_kernel
-        self._marker_fn_4x4 = cls._to_markers_4x4_kernel
-
-    def _gather(self, xs, ys, vs, index, grid, location, averaging, out, wsum) -> None:
-        xp, yp, offx, offy = lattice(grid, location, index.refine)
-        h = self.smoothing_length(grid)
-        radius = self.support_q() * h
-        bdx, bdy = index.bin_size
-        symmetric = self.params.boundary == "symmetric"
-        fx = wall_scales(xp, grid.x0, grid.x1, radius, symmetric)
-        fy = wall_scales(yp, grid.y0, grid.y1, radius, symmetric)
-        self._grid_fn(xs, ys, vs, index.cell_start, index.nbx, index.nby, index.refine, xp, yp, offx, offy,
-                      radius, radius / bdx, radius / bdy, 1.0 / h**2, fx, fy, out, wsum)
-
-    def _interpolate(self, field, grid, location, x, y, out) -> None:
-        xp, yp = grid.axes(location)
-        h = self.smoothing_length_markers(grid)
-        radius = self.support_q() * h
-        fn = self._marker_fn_4x4 if fixed_stencil_fits(radius, grid, field.shape) else self._marker_fn
-        fn(field, xp, yp, 1.0 / grid.dx, 1.0 / grid.dy, x, y, radius, 1.0 / h**2, out)

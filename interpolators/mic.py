@@ -29,7 +29,8 @@ from numba import njit, prange
 
 from fdmm.interpolators import register
 from fdmm.interpolators._kernels import FASTMATH, block_range
-from fdmm.interpolators.base import Interpolator, InterpolatorParameters, lattice
+from fdmm.interpolators.base import Interpolator, lattice
+from fdmm.interpolators.parameters import InterpolatorParameters
 
 
 @njit(inline="always")

@@ -44,7 +44,9 @@ from numba import njit, prange
 
 from fdmm.interpolators import register
 from fdmm.interpolators._kernels import FASTMATH, block4_start, block_range, point_range
-from fdmm.interpolators.base import Interpolator, InterpolatorParameters, ParameterError, lattice
+from fdmm.interpolators.base import Interpolator, lattice
+from fdmm.interpolators.errors import ParameterError
+from fdmm.interpolators.parameters import InterpolatorParameters
 
 
 @njit(inline="always")
@@ -359,9 +361,10 @@ class MLSParameters(InterpolatorParameters):
         super().validate()
         for name in ("h_factor", "h_factor_markers"):
             if not getattr(self, name) > 0.0:
-                raise ParameterError(f"parameter {name!r} must be positive, got {getattr(self, name)!r}")
+                raise ParameterError(f"parameter {name!r} must be positive, got {getattr(self, name)!r}", key=name)
         if not self.max_condition >= 1.0:
-            raise ParameterError(f"parameter 'max_condition' must be >= 1, got {self.max_condition!r}")
+            raise ParameterError(f"parameter 'max_condition' must be >= 1, got {self.max_condition!r}",
+                                 key="max_condition")
 
 
 class MLS(Interpolator):

@@ -15,15 +15,16 @@ The profile is written branch-free as ``(2 - q)^3 / 4 - (1 - q)_+^3`` (``0 <= q 
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import ClassVar
 
-from numba import njit
+from numba.extending import register_jitable
 
 from fdmm.interpolators import register
-from fdmm.interpolators._kernels import FASTMATH, sph_to_grid, sph_to_markers, sph_to_markers_4x4_rows
-from fdmm.interpolators.base import SPHInterpolator
+from fdmm.interpolators._kernels import sph_entry_points
+from fdmm.interpolators.sph import SPHInterpolator
 
 
+@register_jitable(inline="always")
 def profile(q):
     """Un-normalised M4 profile ``f(q)`` for ``0 <= q <= 2`` (NumPy arrays or, compiled, scalars)."""
     a = 2.0 - q
@@ -32,30 +33,10 @@ def profile(q):
     return 0.25 * a * a * a - b * b * b
 
 
-_f = njit(inline="always")(profile)
-
-
-@njit(inline="always")
-def _f2(q2):
+@register_jitable(inline="always")
+def profile_q2(q2):
     """The profile as a function of ``q^2`` (what the loop templates call)."""
-    return _f(math.sqrt(q2))
-
-
-@njit(parallel=True, cache=True, fastmath=FASTMATH)
-def _to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, radius, rbx, rby, inv_h2, fx, fy,
-             out, wsum):
-    sph_to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, radius, rbx, rby, inv_h2, _f2,
-                fx, fy, out, wsum)
-
-
-@njit(parallel=True, cache=True, fastmath=FASTMATH)
-def _to_markers(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, out):
-    sph_to_markers(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, _f2, out)
-
-
-@njit(parallel=True, cache=True, fastmath=FASTMATH)
-def _to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, out):
-    sph_to_markers_4x4_rows(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, _f2, out)
+    return profile(math.sqrt(q2))
 
 
 class SPHCubic(SPHInterpolator):
@@ -63,9 +44,7 @@ class SPHCubic(SPHInterpolator):
 
     name: ClassVar[str] = "sph-cubic"
     description: ClassVar[str] = "SPH, cubic B-spline M4 kernel (support 2h), Shepard-normalised"
-    _to_grid_kernel: ClassVar[Any] = staticmethod(_to_grid)
-    _to_markers_kernel: ClassVar[Any] = staticmethod(_to_markers)
-    _to_markers_4x4_kernel: ClassVar[Any] = staticmethod(_to_markers_4x4)
+    kernels = sph_entry_points(profile_q2, stencil_4x4="rows")
 
     shape = staticmethod(profile)
 

@@ -17,19 +17,32 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, ClassVar
+import warnings
+from typing import ClassVar
 
-from numba import njit
+from numba.core.errors import NumbaIRAssumptionWarning
+from numba.extending import register_jitable
 
 from fdmm.interpolators import register
-from fdmm.interpolators._kernels import FASTMATH, sph_to_grid, sph_to_markers, sph_to_markers_4x4_separable
-from fdmm.interpolators.base import InterpolatorParameters, ParameterError, SPHInterpolator, SPHParameters
+from fdmm.interpolators._kernels import sph_entry_points
+from fdmm.interpolators.errors import ParameterError
+from fdmm.interpolators.parameters import InterpolatorParameters
+from fdmm.interpolators.sph import SPHInterpolator, SPHParameters
 
 #: Scaling and squaring: exp(-s) = (exp(-s / 2^7))^(2^7), the inner exp by its degree-10 Taylor polynomial.
 _SQUARINGS = 7
 _TAYLOR = tuple(1.0 / math.factorial(n) for n in range(11))
 
+# Inlining the squaring loop of profile_q2 into the kernels trips a pedantic SSA check of numba's
+# inliner ("variable 'profile_q2_..._p_...' is not in scope", a warning that asks for a bug report).
+# The compiled kernels are unaffected (their results are the same, bit for bit, as with the loop
+# inlined by an @njit(inline="always") profile, which does not warn); written out by hand, the
+# squarings compile to code that rounds differently (measured), so the loop stays.
+warnings.filterwarnings("ignore", message=r"variable '[^']*profile_q2[^']*' is not in scope",
+                        category=NumbaIRAssumptionWarning)
 
+
+@register_jitable(inline="always")
 def profile_q2(q2):
     """``exp(-q^2)`` as a function of ``q^2`` by scaling and squaring (NumPy arrays or, compiled, scalars).
 
@@ -60,26 +73,6 @@ def profile(q):
     return profile_q2(q * q)
 
 
-_f2 = njit(inline="always")(profile_q2)
-
-
-@njit(parallel=True, cache=True, fastmath=FASTMATH)
-def _to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, radius, rbx, rby, inv_h2, fx, fy,
-             out, wsum):
-    sph_to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, radius, rbx, rby, inv_h2, _f2,
-                fx, fy, out, wsum)
-
-
-@njit(parallel=True, cache=True, fastmath=FASTMATH)
-def _to_markers(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, out):
-    sph_to_markers(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, _f2, out)
-
-
-@njit(parallel=True, cache=True, fastmath=FASTMATH)
-def _to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, out):
-    sph_to_markers_4x4_separable(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, _f2, out)
-
-
 @dataclasses.dataclass(frozen=True)
 class SPHGaussianParameters(SPHParameters):
     """Parameters of ``sph-gaussian``.
@@ -107,7 +100,8 @@ class SPHGaussianParameters(SPHParameters):
     def validate(self) -> None:
         super().validate()
         if not 0.0 < self.cutoff <= 6.0:
-            raise ParameterError(f"parameter 'cutoff' must be in (0, 6] (exp(-36) = 2e-16), got {self.cutoff!r}")
+            raise ParameterError(f"parameter 'cutoff' must be in (0, 6] (exp(-36) = 2e-16), got {self.cutoff!r}",
+                                 key="cutoff")
 
 
 class SPHGaussian(SPHInterpolator):
@@ -119,9 +113,7 @@ class SPHGaussian(SPHInterpolator):
     #: Measured 1.6 over 16-64 cells with the default h_factor_markers = 2/3: the lattice sum of
     #: the Gaussian's first moment leaves a small O(dx) term; h_factor_markers = 1 gives 2.0.
     order_to_markers: ClassVar[float] = 1.5
-    _to_grid_kernel: ClassVar[Any] = staticmethod(_to_grid)
-    _to_markers_kernel: ClassVar[Any] = staticmethod(_to_markers)
-    _to_markers_4x4_kernel: ClassVar[Any] = staticmethod(_to_markers_4x4)
+    kernels = sph_entry_points(profile_q2, stencil_4x4="separable")
 
     shape = staticmethod(profile)
 

@@ -13,15 +13,16 @@ Derivation: with ``s = q / 2``, ``int_0^2 f(q) q dq = 4 int_0^1 s (1 - s)^4 (4 s
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import ClassVar
 
-from numba import njit
+from numba.extending import register_jitable
 
 from fdmm.interpolators import register
-from fdmm.interpolators._kernels import FASTMATH, sph_to_grid, sph_to_markers, sph_to_markers_4x4_rows
-from fdmm.interpolators.base import SPHInterpolator
+from fdmm.interpolators._kernels import sph_entry_points
+from fdmm.interpolators.sph import SPHInterpolator
 
 
+@register_jitable(inline="always")
 def profile(q):
     """Un-normalised Wendland C2 profile ``f(q) = (1 - q/2)^4 (2 q + 1)`` for ``0 <= q <= 2``."""
     t = 1.0 - 0.5 * q
@@ -29,30 +30,10 @@ def profile(q):
     return t2 * t2 * (2.0 * q + 1.0)
 
 
-_f = njit(inline="always")(profile)
-
-
-@njit(inline="always")
-def _f2(q2):
+@register_jitable(inline="always")
+def profile_q2(q2):
     """The profile as a function of ``q^2`` (what the loop templates call)."""
-    return _f(math.sqrt(q2))
-
-
-@njit(parallel=True, cache=True, fastmath=FASTMATH)
-def _to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, radius, rbx, rby, inv_h2, fx, fy,
-             out, wsum):
-    sph_to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, radius, rbx, rby, inv_h2, _f2,
-                fx, fy, out, wsum)
-
-
-@njit(parallel=True, cache=True, fastmath=FASTMATH)
-def _to_markers(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, out):
-    sph_to_markers(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, _f2, out)
-
-
-@njit(parallel=True, cache=True, fastmath=FASTMATH)
-def _to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, out):
-    sph_to_markers_4x4_rows(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, _f2, out)
+    return profile(math.sqrt(q2))
 
 
 class SPHQuintic(SPHInterpolator):
@@ -60,9 +41,7 @@ class SPHQuintic(SPHInterpolator):
 
     name: ClassVar[str] = "sph-quintic"
     description: ClassVar[str] = "SPH, Wendland C2 kernel (1 - q/2)^4 (2q + 1) (support 2h), Shepard-normalised"
-    _to_grid_kernel: ClassVar[Any] = staticmethod(_to_grid)
-    _to_markers_kernel: ClassVar[Any] = staticmethod(_to_markers)
-    _to_markers_4x4_kernel: ClassVar[Any] = staticmethod(_to_markers_4x4)
+    kernels = sph_entry_points(profile_q2, stencil_4x4="rows")
 
     shape = staticmethod(profile)
 

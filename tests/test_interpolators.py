@@ -18,14 +18,9 @@ import pytest
 from fdmm import interpolators
 from fdmm.grid import LOCATIONS, Grid
 from fdmm.markers import Markers
-from fdmm.interpolators.base import (
-    AVERAGINGS,
-    EmptySupportError,
-    Interpolator,
-    InterpolatorError,
-    ParameterError,
-    SPHInterpolator,
-)
+from fdmm.interpolators.base import AVERAGINGS, Interpolator
+from fdmm.interpolators.errors import EmptySupportError, InterpolatorError, ParameterError
+from fdmm.interpolators.sph import SPHInterpolator
 
 SCHEMES = interpolators.available()
 SPH_SCHEMES = [n for n in SCHEMES if issubclass(interpolators.get(n), SPHInterpolator)]
