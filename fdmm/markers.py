@@ -35,8 +35,8 @@ from typing import Mapping
 
 import numba
 import numpy as np
-from numba import njit, prange
 
+from fdmm import marker_kernels
 from fdmm.grid import Grid
 
 #: Seeding layouts accepted by :meth:`Markers.seed`.
@@ -50,148 +50,17 @@ class MarkerError(ValueError):
     """Raised for invalid marker data, seeding arguments or field names."""
 
 
-# ----------------------------------------------------------------------------
-# numba kernels (pure functions writing into caller-provided arrays)
-# ----------------------------------------------------------------------------
-@njit(parallel=True, cache=True)
-def _bin_markers(x, y, x0, y0, inv_bdx, inv_bdy, nbx, nby, cell):
-    """Index cell ``by * nbx + bx`` of every marker into ``cell``; returns the non-finite count.
-
-    Markers outside the domain are clipped into the boundary index cells (their
-    weights are decided by their true positions). Non-finite positions get cell 0.
-    """
-    bad = 0
-    for i in prange(x.size):
-        xi = x[i]
-        yi = y[i]
-        if not (np.isfinite(xi) and np.isfinite(yi)):
-            bad += 1
-            cell[i] = 0
-            continue
-        tx = (xi - x0) * inv_bdx
-        ty = (yi - y0) * inv_bdy
-        if tx < 0.0:
-            bx = 0
-        elif tx >= nbx:
-            bx = nbx - 1
-        else:
-            bx = int(tx)
-        if ty < 0.0:
-            by = 0
-        elif ty >= nby:
-            by = nby - 1
-        else:
-            by = int(ty)
-        cell[i] = by * nbx + bx
-    return bad
-
-
-@njit(parallel=True, cache=True)
-def _counting_sort(cell, nbins, nchunks, order, cell_start):
-    """Stable O(N) counting sort of markers by ``cell``.
-
-    Writes ``order`` (sorted position -> marker) and ``cell_start`` (length
-    ``nbins + 1``; the markers of index cell ``b`` are ``order[cell_start[b]:cell_start[b+1]]``).
-    Each of ``nchunks`` chunks of markers is histogrammed and scattered by one
-    thread into its own precomputed slots, so no atomics are needed.
-    """
-    n = cell.size
-    chunk = (n + nchunks - 1) // nchunks
-    counts = np.zeros((nchunks, nbins), np.int64)
-    for c in prange(nchunks):
-        lo = c * chunk
-        hi = min(n, lo + chunk)
-        for i in range(lo, hi):
-            counts[c, cell[i]] += 1
-    total = 0
-    for b in range(nbins):
-        cell_start[b] = total
-        for c in range(nchunks):
-            t = counts[c, b]
-            counts[c, b] = total
-            total += t
-    cell_start[nbins] = total
-    for c in prange(nchunks):
-        lo = c * chunk
-        hi = min(n, lo + chunk)
-        for i in range(lo, hi):
-            b = cell[i]
-            order[counts[c, b]] = i
-            counts[c, b] += 1
-
-
-@njit(parallel=True, cache=True)
-def _take(src, order, dst):
-    """``dst[k] = src[order[k]]`` (a parallel gather)."""
-    for k in prange(order.size):
-        dst[k] = src[order[k]]
-
-
-@njit(parallel=True, cache=True)
-def _fill_sorted_cells(cell_start, cell):
-    """Write the index cell of every sorted position (markers already in cell order)."""
-    for b in prange(cell_start.size - 1):
-        for k in range(cell_start[b], cell_start[b + 1]):
-            cell[k] = b
-
-
-@njit(parallel=True, cache=True)
-def _check_index(x, y, order, identity, x0, y0, inv_bdx, inv_bdy, nbx, nby, cell_start, cell):
-    """Number of sorted slots whose marker is not (or no longer) in that slot's index cell."""
-    bad = 0
-    for b in prange(cell_start.size - 1):
-        for k in range(cell_start[b], cell_start[b + 1]):
-            i = k if identity else order[k]
-            tx = (x[i] - x0) * inv_bdx
-            ty = (y[i] - y0) * inv_bdy
-            if not (np.isfinite(tx) and np.isfinite(ty)):
-                bad += 1
-                continue
-            bx = 0 if tx < 0.0 else (nbx - 1 if tx >= nbx else int(tx))
-            by = 0 if ty < 0.0 else (nby - 1 if ty >= nby else int(ty))
-            if by * nbx + bx != b or cell[i] != b:
-                bad += 1
-    return bad
-
-
-@njit(parallel=True, cache=True)
-def _seed_lattice(x, y, ncx, k, x0, y0, dx, dy):
-    """Place ``k x k`` markers per cell; on entry ``x, y`` hold the offsets inside each sub-cell."""
-    kk = k * k
-    inv_k = 1.0 / k
-    for i in prange(x.size):
-        c = i // kk
-        s = i - c * kk
-        cx = c % ncx
-        cy = c // ncx
-        sx = s % k
-        sy = s // k
-        x[i] = x0 + (cx + (sx + x[i]) * inv_k) * dx
-        y[i] = y0 + (cy + (sy + y[i]) * inv_k) * dy
-
-
-@njit(parallel=True, cache=True)
-def _seed_uniform(x, y, ncx, per_cell, x0, y0, dx, dy):
-    """Place ``per_cell`` markers per cell; on entry ``x, y`` hold uniform offsets in [0, 1)."""
-    for i in prange(x.size):
-        c = i // per_cell
-        cx = c % ncx
-        cy = c // ncx
-        x[i] = x0 + (cx + x[i]) * dx
-        y[i] = y0 + (cy + y[i]) * dy
-
-
 def _permute(a: np.ndarray, order: np.ndarray) -> np.ndarray:
     """Return ``a[order]`` (a new array), in parallel for plain numeric dtypes."""
     if a.dtype.kind in "biuf" and a.ndim == 1:
         out = np.empty_like(a)
-        _take(a, order, out)
+        marker_kernels.take(a, order, out)
         return out
     return np.take(a, order, axis=0)
 
 
 # ----------------------------------------------------------------------------
-# the cell index
+# the cell index (its numba kernels are in fdmm.marker_kernels)
 # ----------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class CellIndex:
@@ -271,8 +140,9 @@ class CellIndex:
             return False
         bdx, bdy = self.bin_size
         order = self._order if self._order is not None else np.empty(0, np.int64)
-        bad = _check_index(markers.x, markers.y, order, self._order is None, self.grid.x0, self.grid.y0,
-                           1.0 / bdx, 1.0 / bdy, self.nbx, self.nby, self.cell_start, self.cell)
+        bad = marker_kernels.check_index(markers.x, markers.y, order, self._order is None, self.grid.x0,
+                                         self.grid.y0, 1.0 / bdx, 1.0 / bdy, self.nbx, self.nby, self.cell_start,
+                                         self.cell)
         return bad == 0
 
 
@@ -308,7 +178,7 @@ def build_cell_index(x: np.ndarray, y: np.ndarray, grid: Grid, refine: int = 2) 
         raise MarkerError(f"cell index too large: {nbins} index cells")
     n = x.size
     cell = np.empty(n, dtype=np.int32)
-    bad = _bin_markers(x, y, grid.x0, grid.y0, refine / grid.dx, refine / grid.dy, nbx, nby, cell)
+    bad = marker_kernels.bin_markers(x, y, grid.x0, grid.y0, refine / grid.dx, refine / grid.dy, nbx, nby, cell)
     if bad:
         first = int(np.flatnonzero(~(np.isfinite(x) & np.isfinite(y)))[0])
         raise MarkerError(f"{bad} marker position(s) are not finite; first is marker {first} "
@@ -316,7 +186,7 @@ def build_cell_index(x: np.ndarray, y: np.ndarray, grid: Grid, refine: int = 2) 
     order = np.empty(n, dtype=np.int64)
     cell_start = np.empty(nbins + 1, dtype=np.int64)
     nchunks = max(1, min(numba.get_num_threads(), max(1, n // 65536)))
-    _counting_sort(cell, nbins, nchunks, order, cell_start)
+    marker_kernels.counting_sort(cell, nbins, nchunks, order, cell_start)
     return CellIndex(grid=grid, refine=refine, nbx=nbx, nby=nby, cell=cell, cell_start=cell_start, _order=order)
 
 
@@ -412,7 +282,7 @@ class Markers:
             rng = np.random.default_rng(seed)
             rng.random(out=x)
             rng.random(out=y)
-            _seed_uniform(x, y, ncx, per_cell, grid.x0, grid.y0, grid.dx, grid.dy)
+            marker_kernels.seed_uniform(x, y, ncx, per_cell, grid.x0, grid.y0, grid.dx, grid.dy)
         else:
             k = math.isqrt(per_cell)
             if k * k != per_cell:
@@ -426,7 +296,7 @@ class Markers:
                 rng = np.random.default_rng(seed)
                 rng.random(out=x)
                 rng.random(out=y)
-            _seed_lattice(x, y, ncx, k, grid.x0, grid.y0, grid.dx, grid.dy)
+            marker_kernels.seed_lattice(x, y, ncx, k, grid.x0, grid.y0, grid.dx, grid.dy)
         return cls(x, y)
 
     # --------------------------------------------------------------- positions
@@ -539,9 +409,6 @@ class Markers:
                 total += self._index._order.nbytes
         return total
 
-    def _arrays(self) -> dict[str, np.ndarray]:
-        return {"x": self._x, "y": self._y, "ids": self._ids, **self._fields}
-
     # ------------------------------------------------------------------- index
     @property
     def index(self) -> CellIndex | None:
@@ -603,7 +470,7 @@ class Markers:
         for name in list(self._fields):
             self._fields[name] = _permute(self._fields[name], order)
         cell = idx.cell
-        _fill_sorted_cells(idx.cell_start, cell)  # reuse the buffer: cells are now non-decreasing
+        marker_kernels.fill_sorted_cells(idx.cell_start, cell)  # reuse the buffer: cells are now non-decreasing
         self._index = CellIndex(grid=grid, refine=idx.refine, nbx=idx.nbx, nby=idx.nby, cell=cell,
                                 cell_start=idx.cell_start, _order=None)
         return order
