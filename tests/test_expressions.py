@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import scipy.special
 
-from fdmm.expressions import FUNCTIONS, MAX_DEPTH, MAX_LENGTH, Expression, ExpressionError, parse_expression
+from fdmm.expression_parser import MAX_DEPTH, MAX_LENGTH
+from fdmm.expressions import FUNCTIONS, Expression, ExpressionError, parse_expression
 
 X = np.linspace(-1.0, 2.0, 7)
 Y = np.linspace(0.5, 3.0, 7)
