@@ -167,14 +167,9 @@ class Interpolator:
             if not isinstance(params, self.Parameters):
                 raise ParameterError(f"interpolator {self.name!r} needs {self.Parameters.__qualname__} "
                                      f"parameters, got {type(params).__qualname__}")
-            if overrides:
+            if overrides:  # unknown keys are rejected, with the allowed ones, by from_mapping
                 merged = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
-                unknown = [k for k in overrides if k not in merged]
-                if unknown:
-                    raise ParameterError(f"unknown parameter {unknown[0]!r} for interpolator {self.name!r}; "
-                                         f"allowed: {', '.join(merged)}")
-                merged.update(overrides)
-                params = self.Parameters.from_mapping(merged, scheme=self.name)
+                params = self.Parameters.from_mapping({**merged, **overrides}, scheme=self.name)
         self.params = params
         self.diagnostics: dict[str, Any] = {}
         self._setup()
