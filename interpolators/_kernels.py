@@ -14,10 +14,11 @@ Two kinds live here:
 
 The profile handed to :func:`sph_entry_points` must be a plain Python function made
 jitable with :func:`numba.extending.register_jitable` (``inline="always"``), not an
-``@njit`` dispatcher: the entry points close over it, numba's on-disk cache keys a
-closure by its pickled cell contents, and a plain module-level function pickles by
-reference (the same bytes in every process) while a dispatcher pickles with a
-per-process identity (the cache would never hit). Numba checks a cached entry point
+``@njit`` dispatcher: the entry points close over it (or over a ``register_jitable``
+wrapper taking ``q^2``), numba's on-disk cache keys a closure by its pickled cell
+contents, and plain functions pickle to the same bytes in every process (a
+module-level one by reference) while a dispatcher pickles with a per-process identity
+(the cache would never hit). Numba checks a cached entry point
 against the time stamp of *this* file only: after editing a scheme's profile, delete
 ``interpolators/__pycache__/_kernels.sph_entry_points*`` (or touch this file).
 
@@ -39,6 +40,7 @@ from typing import Any, Callable, NamedTuple
 
 import numpy as np
 from numba import njit, prange
+from numba.extending import register_jitable
 
 #: Fast-math flags of the interpolation loops: reassociation lets LLVM vectorise the weighted
 #: sums (results change at round-off level only); no ``nnan``/``ninf``, so NaN marks empty support.
@@ -338,24 +340,36 @@ class SPHEntryPoints(NamedTuple):
     to_markers_4x4: Any
 
 
-def sph_entry_points(shape2: Callable[[float], float], stencil_4x4: str = "block") -> SPHEntryPoints:
-    """Compile-on-first-call, cached entry points of an SPH scheme with profile ``shape2(q^2)``.
+def sph_entry_points(profile: Callable[[float], float], stencil_4x4: str = "block",
+                     argument: str = "q") -> SPHEntryPoints:
+    """Compile-on-first-call, cached entry points of an SPH scheme with the given kernel profile.
 
     Parameters
     ----------
-    shape2 : function
-        The un-normalised profile as a function of ``q^2``: a plain Python function
-        decorated with ``numba.extending.register_jitable(inline="always")`` (see the
-        module docstring for why not an ``@njit`` one).
+    profile : function
+        The un-normalised profile, a plain Python function decorated with
+        ``numba.extending.register_jitable(inline="always")`` (see the module docstring
+        for why not an ``@njit`` one).
     stencil_4x4 : {"block", "rows", "separable"}
         The form of the fixed 4 x 4 to-markers loop: :func:`sph_to_markers_4x4`,
         :func:`sph_to_markers_4x4_rows` or :func:`sph_to_markers_4x4_separable`
         (whichever LLVM vectorises best for the profile).
+    argument : {"q", "q2"}
+        What ``profile`` is a function of: ``q`` (the templates then call
+        ``profile(sqrt(q^2))``) or ``q^2`` (called as it is; the Gaussian needs no root).
 
     Returns
     -------
     SPHEntryPoints
     """
+    if argument == "q2":
+        shape2 = profile
+    elif argument == "q":
+        @register_jitable(inline="always")
+        def shape2(q2):
+            return profile(math.sqrt(q2))
+    else:
+        raise ValueError(f"unknown profile argument {argument!r}; allowed: 'q', 'q2'")
 
     @njit(parallel=True, cache=True, fastmath=FASTMATH)
     def to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, radius, rbx, rby, inv_h2, fx, fy,

@@ -33,18 +33,12 @@ def profile(q):
     return 0.25 * a * a * a - b * b * b
 
 
-@register_jitable(inline="always")
-def profile_q2(q2):
-    """The profile as a function of ``q^2`` (what the loop templates call)."""
-    return profile(math.sqrt(q2))
-
-
 class SPHCubic(SPHInterpolator):
     """SPH interpolation with the cubic spline M4 kernel (``sph-cubic``)."""
 
     name: ClassVar[str] = "sph-cubic"
     description: ClassVar[str] = "SPH, cubic B-spline M4 kernel (support 2h), Shepard-normalised"
-    kernels = sph_entry_points(profile_q2, stencil_4x4="rows")
+    kernels = sph_entry_points(profile, stencil_4x4="rows")
 
     shape = staticmethod(profile)
 

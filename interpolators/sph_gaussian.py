@@ -113,7 +113,7 @@ class SPHGaussian(SPHInterpolator):
     #: Measured 1.6 over 16-64 cells with the default h_factor_markers = 2/3: the lattice sum of
     #: the Gaussian's first moment leaves a small O(dx) term; h_factor_markers = 1 gives 2.0.
     order_to_markers: ClassVar[float] = 1.5
-    kernels = sph_entry_points(profile_q2, stencil_4x4="separable")
+    kernels = sph_entry_points(profile_q2, stencil_4x4="separable", argument="q2")
 
     shape = staticmethod(profile)
 

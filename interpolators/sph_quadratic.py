@@ -29,18 +29,12 @@ def profile(q):
     return 0.1875 * a * a
 
 
-@register_jitable(inline="always")
-def profile_q2(q2):
-    """The profile as a function of ``q^2`` (what the loop templates call)."""
-    return profile(math.sqrt(q2))
-
-
 class SPHQuadratic(SPHInterpolator):
     """SPH interpolation with the quadratic kernel (``sph-quadratic``)."""
 
     name: ClassVar[str] = "sph-quadratic"
     description: ClassVar[str] = "SPH, quadratic kernel 3/16 (2 - q)^2 (support 2h), Shepard-normalised"
-    kernels = sph_entry_points(profile_q2, stencil_4x4="block")
+    kernels = sph_entry_points(profile, stencil_4x4="block")
 
     shape = staticmethod(profile)
 

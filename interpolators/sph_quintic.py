@@ -30,18 +30,12 @@ def profile(q):
     return t2 * t2 * (2.0 * q + 1.0)
 
 
-@register_jitable(inline="always")
-def profile_q2(q2):
-    """The profile as a function of ``q^2`` (what the loop templates call)."""
-    return profile(math.sqrt(q2))
-
-
 class SPHQuintic(SPHInterpolator):
     """SPH interpolation with the Wendland C2 kernel (``sph-quintic``)."""
 
     name: ClassVar[str] = "sph-quintic"
     description: ClassVar[str] = "SPH, Wendland C2 kernel (1 - q/2)^4 (2q + 1) (support 2h), Shepard-normalised"
-    kernels = sph_entry_points(profile_q2, stencil_4x4="rows")
+    kernels = sph_entry_points(profile, stencil_4x4="rows")
 
     shape = staticmethod(profile)
 
