@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from fdmm import interpolators
-from fdmm.interpolators.base import EmptySupportError
+from fdmm.interpolators.errors import EmptySupportError
 from fdmm.verification.cases import get as get_case
 from fdmm.verification.fd import marker_materials, observed_orders, run_case
 
