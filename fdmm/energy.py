@@ -69,130 +69,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from fdmm import linalg
-from fdmm.boundary import SIDES, BoundaryConditionError, TemperatureBC, TemperatureBCs
-from fdmm.grid import Grid, as_field
-
-#: Allowed means for conductivities on faces, from values at centres.
-FACE_MEANS: tuple[str, ...] = ("harmonic", "arithmetic")
-
-
-class EnergyInputError(ValueError):
-    """Invalid field, boundary condition or option for the energy solver; the message names it."""
-
-
-class EnergySolveError(RuntimeError):
-    """The linear solve of the energy equation failed or returned an unusable result."""
-
-
-class EnergyConvergenceError(EnergySolveError):
-    """A nonlinear (Picard) iteration did not converge within ``maxiter`` iterations."""
-
-
-# --------------------------------------------------------------------- validation
-def _as_field(grid: Grid, name: str, arr: Any, location: str, positive: bool = False,
-              error: type[Exception] = EnergyInputError) -> np.ndarray:
-    """:func:`fdmm.grid.as_field` raising :class:`EnergyInputError` by default."""
-    return as_field(grid, name, arr, location, positive, error)
-
-
-def face_conductivity(grid: Grid, k: Any, mean: str = "harmonic") -> tuple[np.ndarray, np.ndarray]:
-    """Conductivity on the x-faces (vx points) and y-faces (vy points).
-
-    Parameters
-    ----------
-    grid : Grid
-    k : float, ndarray or (ndarray, ndarray)
-        A scalar, an array at the cell centres (shape ``grid.shape("centres")``), or
-        a pair ``(kx, ky)`` already at the vx and vy points (returned validated).
-    mean : {"harmonic", "arithmetic"}
-        Mean of the two neighbouring centre values forming an interior face value.
-        Boundary faces take the value of their only neighbour.
-
-    Returns
-    -------
-    kx : ndarray, shape ``grid.shape("vx")``
-    ky : ndarray, shape ``grid.shape("vy")``
-
-    Raises
-    ------
-    EnergyInputError
-        Wrong shape, non-finite or non-positive values, unknown ``mean``.
-    """
-    if mean not in FACE_MEANS:
-        raise EnergyInputError(f"unknown face mean {mean!r}; allowed: {', '.join(FACE_MEANS)}")
-    if isinstance(k, (tuple, list)):
-        if len(k) != 2:
-            raise EnergyInputError("k as a sequence must be the pair (kx at vx points, ky at vy points), "
-                                   f"got {len(k)} items")
-        kx = _as_field(grid, "kx (conductivity at vx points / x-faces)", k[0], "vx", positive=True)
-        ky = _as_field(grid, "ky (conductivity at vy points / y-faces)", k[1], "vy", positive=True)
-        return kx, ky
-    kc = _as_field(grid, "k (conductivity at cell centres)", k, "centres", positive=True)
-    kx = np.empty(grid.shape("vx"))
-    ky = np.empty(grid.shape("vy"))
-    a, b = kc[:, :-1], kc[:, 1:]
-    kx[:, 1:-1] = 2.0 * a * b / (a + b) if mean == "harmonic" else 0.5 * (a + b)
-    kx[:, 0], kx[:, -1] = kc[:, 0], kc[:, -1]
-    a, b = kc[:-1, :], kc[1:, :]
-    ky[1:-1, :] = 2.0 * a * b / (a + b) if mean == "harmonic" else 0.5 * (a + b)
-    ky[0, :], ky[-1, :] = kc[0, :], kc[-1, :]
-    return kx, ky
-
-
-# ------------------------------------------------------------------ boundary terms
-@dataclass(frozen=True)
-class _Side:
-    """Discrete data of one side: its cells, kind, conductance and prescribed values per face."""
-
-    kind: str
-    cells: tuple            # index expression into a (ny-1, nx-1) array
-    length: float           # face length (dy on left/right, dx on bottom/top)
-    conductance: np.ndarray  # 2 k_b length / d (fixed sides), zeros otherwise
-    value: np.ndarray        # T_b (fixed), outward q (flux), zeros (insulating)
-
-
-def _sides(grid: Grid, bcs: "TemperatureBCs", kx: np.ndarray, ky: np.ndarray) -> dict[str, _Side]:
-    g = grid
-    geo = {
-        "left": ((slice(None), 0), np.full(g.ny - 1, g.x0), g.yc, kx[:, 0], g.dy, g.dx),
-        "right": ((slice(None), -1), np.full(g.ny - 1, g.x1), g.yc, kx[:, -1], g.dy, g.dx),
-        "bottom": ((0, slice(None)), g.xc, np.full(g.nx - 1, g.y0), ky[0, :], g.dx, g.dy),
-        "top": ((-1, slice(None)), g.xc, np.full(g.nx - 1, g.y1), ky[-1, :], g.dx, g.dy),
-    }
-    out = {}
-    for side in SIDES:
-        cells, x, y, kb, length, d = geo[side]
-        bc: TemperatureBC = getattr(bcs, side)
-        try:
-            value = bc.evaluate(x, y, side)
-        except BoundaryConditionError as exc:
-            raise EnergyInputError(str(exc)) from None
-        cond = 2.0 * kb * length / d if bc.kind == "fixed" else np.zeros_like(kb)
-        out[side] = _Side(bc.kind, cells, length, cond, value)
-    return out
-
-
-def _side_heat(side: _Side, T: np.ndarray) -> np.ndarray:
-    """Outward heat flow through each boundary face of ``side`` (W per unit depth)."""
-    if side.kind == "fixed":
-        return side.conductance * (T[side.cells] - side.value)
-    if side.kind == "flux":
-        return side.value * side.length
-    return np.zeros_like(side.value)
-
-
-def _check_bcs(bcs: Any) -> "TemperatureBCs":
-    if bcs is None:
-        return TemperatureBCs()
-    if isinstance(bcs, TemperatureBCs):
-        return bcs
-    if isinstance(bcs, Mapping):
-        try:
-            return TemperatureBCs.from_mapping(bcs)
-        except BoundaryConditionError as exc:  # the solver's inputs fail as EnergyInputError
-            raise EnergyInputError(str(exc)) from None
-    raise EnergyInputError(f"bcs must be a TemperatureBCs or a mapping side -> condition, got {type(bcs).__name__}")
-
+from fdmm.boundary import SIDES, TemperatureBCs
+from fdmm.conduction import (FACE_MEANS, EnergyConvergenceError, EnergyInputError, EnergySolveError,
+                             boundary_sides, check_bcs, energy_field, face_conductivity, side_heat)
+from fdmm.grid import Grid
+from fdmm.heat_flow import heat_flow
 
 # ---------------------------------------------------------------------- pattern
 class _FivePoint:
@@ -310,7 +191,7 @@ class EnergySolver:
         if not isinstance(grid, Grid):
             raise EnergyInputError(f"grid must be a fdmm.grid.Grid, got {type(grid).__name__}")
         self.grid = grid
-        self.bcs = _check_bcs(bcs)
+        self.bcs = check_bcs(bcs)
         theta = float(theta)
         if not 0.5 <= theta <= 1.0:
             raise EnergyInputError(f"theta must lie in [0.5, 1] (1 = backward Euler, 0.5 = Crank-Nicolson; "
@@ -347,7 +228,7 @@ class EnergySolver:
         diag[:-1, :] += cy
         diag[1:, :] += cy
         rhs = np.zeros(g.shape("centres"))
-        sides = _sides(g, self.bcs, kx, ky)
+        sides = boundary_sides(g, self.bcs, kx, ky)
         for s in sides.values():
             if s.kind == "fixed":
                 diag[s.cells] += s.conductance
@@ -418,15 +299,15 @@ class EnergySolver:
         """
         t0 = time.perf_counter()
         g = self.grid
-        T_old = _as_field(g, "T_old (temperature at cell centres)", T_old, "centres")
+        T_old = energy_field(g, "T_old (temperature at cell centres)", T_old, "centres")
         try:
             dt = float(dt)
         except (TypeError, ValueError):
             raise EnergyInputError(f"dt must be a positive number, got {dt!r}") from None
         if not (np.isfinite(dt) and dt > 0):
             raise EnergyInputError(f"dt must be a positive finite number, got {dt!r}")
-        rc = _as_field(g, "rhocp (volumetric heat capacity at cell centres)", rhocp, "centres", positive=True)
-        H = _as_field(g, "H (heat production at cell centres)", H, "centres")
+        rc = energy_field(g, "rhocp (volumetric heat capacity at cell centres)", rhocp, "centres", positive=True)
+        H = energy_field(g, "H (heat production at cell centres)", H, "centres")
         op = self.conduction(k)
         vol = g.dx * g.dy
         m = (rc * vol / dt).ravel()
@@ -442,7 +323,7 @@ class EnergySolver:
         x, residual, how = self._solve(A, b)
         t2 = time.perf_counter()
         T = x.reshape(g.shape("centres"))
-        flow = {s: float(th * _side_heat(d, T).sum() + (1.0 - th) * _side_heat(d, T_old).sum())
+        flow = {s: float(th * side_heat(d, T).sum() + (1.0 - th) * side_heat(d, T_old).sum())
                 for s, d in op.sides.items()}
         self.info = {"backend": self.linear.name, "factorised": how, "unknowns": int(A.shape[0])}
         return EnergyResult(T, T - T_old, residual, flow, {"assemble_s": t1 - t0, "solve_s": t2 - t1},
@@ -473,7 +354,7 @@ class EnergySolver:
                                    "sides the temperature is defined up to a constant and exists only if the "
                                    "sources balance the boundary fluxes)")
         g = self.grid
-        H = _as_field(g, "H (heat production at cell centres)", H, "centres")
+        H = energy_field(g, "H (heat production at cell centres)", H, "centres")
         op = self.conduction(k)
         b = op.g + g.dx * g.dy * H.ravel()
         x, residual, how = self._solve(op.K, b)
@@ -513,9 +394,9 @@ class EnergySolver:
         if T0 is None:
             if not self.bcs.has_fixed:
                 self.steady(1.0)  # raises the explanatory error
-            vals = [v for s, v in _sides(g, self.bcs, *face_conductivity(g, 1.0)).items() if v.kind == "fixed"]
+            vals = [v for s, v in boundary_sides(g, self.bcs, *face_conductivity(g, 1.0)).items() if v.kind == "fixed"]
             T0 = float(np.mean(np.concatenate([v.value for v in vals])))
-        T = _as_field(g, "T0 (initial guess at cell centres)", T0, "centres")
+        T = energy_field(g, "T0 (initial guess at cell centres)", T0, "centres")
         change = np.inf
         for it in range(1, int(maxiter) + 1):
             T_new = self.steady(k_of_T(T), H)
@@ -533,8 +414,6 @@ class EnergySolver:
     # -- diagnostics ----------------------------------------------------------
     def heat_flow(self, T: np.ndarray, k: Any) -> dict[str, float]:
         """Outward boundary heat flow per side for this solver's conditions (see :func:`fdmm.heat_flow.heat_flow`)."""
-        from fdmm.heat_flow import heat_flow  # the diagnostics build on this module
-
         return heat_flow(T, k, self.bcs, self.grid, self.face_mean)
 
 

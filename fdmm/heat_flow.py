@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from fdmm.boundary import TemperatureBCs
-from fdmm.energy import EnergyInputError, _as_field, _check_bcs, _side_heat, _sides, face_conductivity
+from fdmm.conduction import EnergyInputError, boundary_sides, check_bcs, energy_field, face_conductivity, side_heat
 from fdmm.grid import Grid
 
 
@@ -38,10 +38,10 @@ def boundary_flux(T: np.ndarray, k: Any, bcs: "TemperatureBCs", grid: Grid,
         ``{"bottom", "top"}``: arrays of length ``nx - 1`` (at ``xc``). Units of
         ``k T / length`` (W m^-2), positive **out of** the domain.
     """
-    bcs = _check_bcs(bcs)
-    T = _as_field(grid, "T (temperature at cell centres)", T, "centres")
+    bcs = check_bcs(bcs)
+    T = energy_field(grid, "T (temperature at cell centres)", T, "centres")
     kx, ky = face_conductivity(grid, k, face_mean)
-    return {s: _side_heat(d, T) / d.length for s, d in _sides(grid, bcs, kx, ky).items()}
+    return {s: side_heat(d, T) / d.length for s, d in boundary_sides(grid, bcs, kx, ky).items()}
 
 
 def heat_flow(T: np.ndarray, k: Any, bcs: "TemperatureBCs", grid: Grid,
@@ -62,10 +62,10 @@ def heat_flow(T: np.ndarray, k: Any, bcs: "TemperatureBCs", grid: Grid,
     dict
         ``{"left": Q, "right": Q, "bottom": Q, "top": Q}``, positive out of the domain.
     """
-    bcs = _check_bcs(bcs)
-    T = _as_field(grid, "T (temperature at cell centres)", T, "centres")
+    bcs = check_bcs(bcs)
+    T = energy_field(grid, "T (temperature at cell centres)", T, "centres")
     kx, ky = face_conductivity(grid, k, face_mean)
-    return {s: float(_side_heat(d, T).sum()) for s, d in _sides(grid, bcs, kx, ky).items()}
+    return {s: float(side_heat(d, T).sum()) for s, d in boundary_sides(grid, bcs, kx, ky).items()}
 
 
 def nusselt(T: np.ndarray, k: Any, bcs: "TemperatureBCs", grid: Grid, side: str = "top",
@@ -102,7 +102,7 @@ def nusselt(T: np.ndarray, k: Any, bcs: "TemperatureBCs", grid: Grid, side: str 
     """
     if side not in ("top", "bottom"):
         raise EnergyInputError(f"nusselt side must be 'top' or 'bottom', got {side!r}")
-    bcs = _check_bcs(bcs)
+    bcs = check_bcs(bcs)
     if delta_T is None:
         if bcs.bottom.kind != "fixed" or bcs.top.kind != "fixed":
             raise EnergyInputError("nusselt needs delta_T unless the bottom and top temperatures are both fixed "
@@ -138,8 +138,8 @@ def heat_content(T: np.ndarray, rhocp: Any, grid: Grid) -> float:
     -------
     float
     """
-    T = _as_field(grid, "T (temperature at cell centres)", T, "centres")
-    rc = _as_field(grid, "rhocp (volumetric heat capacity at cell centres)", rhocp, "centres", positive=True)
+    T = energy_field(grid, "T (temperature at cell centres)", T, "centres")
+    rc = energy_field(grid, "rhocp (volumetric heat capacity at cell centres)", rhocp, "centres", positive=True)
     return float(np.sum(rc * T) * grid.dx * grid.dy)
 
 

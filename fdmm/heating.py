@@ -52,7 +52,7 @@ from typing import Any, ClassVar, Iterable, Mapping
 import numpy as np
 
 from fdmm.boundary import VelocityBCs
-from fdmm.energy import EnergyInputError, _as_field
+from fdmm.conduction import EnergyInputError, energy_field
 from fdmm.grid import Grid
 
 
@@ -120,7 +120,7 @@ class HeatingTerm:
                                     f"it needs {', '.join(self.requires)}; given: {', '.join(sorted(fields)) or 'none'}")
         out = {}
         for f in self.requires:
-            out[f] = _as_field(grid, f"{f} (for heating term {self.name!r})", fields[f], self.locations[f],
+            out[f] = energy_field(grid, f"{f} (for heating term {self.name!r})", fields[f], self.locations[f],
                                error=HeatingInputError)
         return out
 

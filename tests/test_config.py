@@ -360,7 +360,7 @@ def test_annotated_example_in_the_docs_loads():
 def test_viscosity_averagings_come_from_the_interpolators():
     base = pytest.importorskip("fdmm.interpolators.base")
     from fdmm.config import InterpolatorConfig
-    from fdmm.config.fields import Choice
+    from fdmm.config.values import Choice
 
     field = InterpolatorConfig.model_fields["viscosity_averaging"]
     (averaging,) = [m for m in field.metadata if isinstance(m, Choice)]

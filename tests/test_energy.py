@@ -12,7 +12,8 @@ from scipy.optimize import brentq
 from scipy.special import erfc
 
 from fdmm.boundary import BoundaryConditionError, TemperatureBC, TemperatureBCs
-from fdmm.energy import EnergyConvergenceError, EnergyInputError, EnergySolver, face_conductivity
+from fdmm.conduction import EnergyConvergenceError, EnergyInputError, face_conductivity
+from fdmm.energy import EnergySolver
 from fdmm.heat_flow import boundary_flux, heat_content, heat_flow, nusselt
 from fdmm.grid import Grid
 

@@ -19,7 +19,7 @@ MAX_MODULE_LINES = 600
 MAX_FUNCTION_LINES = 80
 #: Modules that compose the core with verification and presentation.
 COMPOSITION = {"fdmm/cli.py", "fdmm/runner.py", "fdmm/plotting.py"}
-SOURCE_DIRS = ("fdmm", "interpolators", "verification", "benchmarks")
+SOURCE_DIRS = ("fdmm", "interpolators", "verification", "benchmarks", "tests")
 
 
 def _sources(*dirs: str) -> list[Path]:

@@ -57,7 +57,7 @@ def test_registry_errors_are_collected_with_the_others():
         load_model(text)
     assert len(info.value.errors) == 2
     assert any(e.startswith("domain.nx:") for e in info.value.errors)
-    assert any(e.startswith("interpolator:") and "'9-cell'" in e for e in info.value.errors)
+    assert any(e.startswith("interpolator.stencil:") and "'9-cell'" in e for e in info.value.errors)
 
 
 def _file_side(field, name):

@@ -16,7 +16,7 @@ errors
     :class:`ConfigError`; pydantic's errors as ``key.path: message`` lines.
 paths
     Key paths through the schema (for messages, ``--set`` and the docs).
-fields
+values
     Value types: numbers, choices from registries, expressions, laws.
 sections, layout, sides, model
     The schema: the file's tables, the layout shapes, the boundary sides, the root.

@@ -19,7 +19,7 @@ from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
 from fdmm.boundary import ALIASES, KINDS
-from fdmm.config.fields import Choice, Doc
+from fdmm.config.values import Choice, Doc
 from fdmm.config.layout import SHAPES
 from fdmm.config.model import RESERVED_NAMES, ModelConfig
 from fdmm.config.paths import input_fields, is_model, unwrap

@@ -11,7 +11,7 @@ import numpy as np
 from pydantic import BeforeValidator, Field, ValidationInfo, field_validator, model_validator
 
 from fdmm.config.errors import describe, problem
-from fdmm.config.fields import MaterialName, Number, Section, expression, is_number
+from fdmm.config.values import MaterialName, Number, Section, expression, is_number
 
 #: Layout shape classes by name.
 SHAPES: dict[str, type["Shape"]] = {}

@@ -13,7 +13,7 @@ from pydantic import BeforeValidator, Field, PrivateAttr, model_validator
 
 from fdmm.boundary import TemperatureBCs, VelocityBCs
 from fdmm.config.errors import describe, problem, problems, suggestion
-from fdmm.config.fields import Section, is_number
+from fdmm.config.values import Section, is_number
 from fdmm.config.layout import ShapeEntry
 from fdmm.config.rayleigh import rayleigh_reference
 from fdmm.config.sections import (DomainConfig, InitialTemperatureConfig, InterpolatorConfig, MarkersConfig,

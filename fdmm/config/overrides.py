@@ -17,7 +17,7 @@ from collections import abc
 from typing import Any, Iterable, Mapping
 
 from fdmm.config.errors import ConfigError, describe, suggestion
-from fdmm.config.fields import LawDoc
+from fdmm.config.values import LawDoc
 from fdmm.config.paths import input_fields, is_model, is_table, union_models, unwrap
 from fdmm.laws import LAWS, PROPERTIES
 
