@@ -6,7 +6,7 @@ import tomllib
 import numpy as np
 import pytest
 
-from fdmm.boundary import VelocityBCs
+from fdmm.boundary import TemperatureBCs, VelocityBCs
 from fdmm.config import (YEAR, ConfigError, apply_overrides, builtin_models, dumps_toml, initial_temperature,
                          layout_phase, load_model, parse_time)
 from fdmm.expressions import Expression
@@ -314,9 +314,8 @@ left = {kind = "flux", value = 0.05}
     np.testing.assert_allclose(tb["bottom"].values(np.array([500.0]), np.array([0.0])), [1610.0])
     np.testing.assert_allclose(tb["top"].values(np.zeros(3), np.zeros(3)), [273.0] * 3)
     assert tb["left"].kind == "flux" and tb["left"].value == 0.05
-    energy = pytest.importorskip("fdmm.energy")
     tbcs = cfg.temperature_bcs(t=0.0)
-    assert isinstance(tbcs, energy.TemperatureBCs)
+    assert isinstance(tbcs, TemperatureBCs)
     assert tbcs.kinds() == ("flux", "insulating", "fixed", "fixed")
     np.testing.assert_allclose(tbcs.bottom.evaluate(np.array([500.0]), np.array([0.0])), [1610.0])
     assert load_model(cfg.to_toml()) == cfg
@@ -350,18 +349,16 @@ def test_annotated_example_in_the_docs_loads():
     import re
 
     doc = pathlib.Path(__file__).resolve().parents[1] / "docs" / "model-files.md"
-    if not doc.exists():
-        pytest.skip("docs/model-files.md not found")
     block = re.search(r"## An annotated example\n\n```toml\n(.*?)```", doc.read_text(), re.S).group(1)
     cfg = load_model(block)
     assert cfg.material_ids == {"mantle": 0, "plume": 1} and cfg.time.steps == 500
 
 
 def test_viscosity_averagings_come_from_the_interpolators():
-    base = pytest.importorskip("fdmm.interpolators.base")
     from fdmm.config import InterpolatorConfig
     from fdmm.config.values import Choice
+    from fdmm.interpolators.base import AVERAGINGS
 
     field = InterpolatorConfig.model_fields["viscosity_averaging"]
     (averaging,) = [m for m in field.metadata if isinstance(m, Choice)]
-    assert averaging.allowed() == tuple(base.AVERAGINGS)
+    assert averaging.allowed() == tuple(AVERAGINGS)

@@ -147,8 +147,6 @@ def test_bad_override_paths_list_the_schema_keys():
 def test_reference_docs_match_the_schema():
     from fdmm.config import docs
 
-    if not docs.PAGE.exists():
-        pytest.skip("docs/model-files.md not found")
     page = docs.page_reference(docs.PAGE.read_text(encoding="utf-8"))
     assert page == docs.reference_markdown(), \
         "docs/model-files.md is out of date: run python -m fdmm.config.docs --write"
