@@ -344,6 +344,9 @@ def main(argv: list[str] | None = None) -> int:
     except RuntimeError as exc:  # solver failures say why
         print(f"fdmm: solver error: {exc}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # output piped into a reader that stopped early (``fdmm run --list | head``)
+        sys.stderr.close()  # nothing more can be said; keep Python from reporting the closed pipe at exit
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover
