@@ -18,6 +18,7 @@ import json
 import sys
 from pathlib import Path
 
+from fdmm import __version__
 
 
 class CLIError(Exception):
@@ -320,6 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
     """
     parser = argparse.ArgumentParser(prog="fdmm", description="Hybrid finite-difference / meshless-marker "
                                      "geodynamic modelling")
+    parser.add_argument("--version", action="version", version=f"fdmm {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for add in (_add_verify, _add_run, _add_crosscheck, _add_report, _add_interpolators):
         add(sub)

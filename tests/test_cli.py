@@ -5,6 +5,11 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
+from fdmm import __version__
+from fdmm.cli import main
+
 
 def test_output_into_a_closed_pipe_ends_without_a_traceback():
     # ``fdmm run --list | head -1``: the reader stops after one line
@@ -16,3 +21,10 @@ def test_output_into_a_closed_pipe_ends_without_a_traceback():
     proc.wait(timeout=60)
     assert first
     assert "Traceback" not in err and "BrokenPipeError" not in err, err
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"fdmm {__version__}" != "fdmm unknown"
