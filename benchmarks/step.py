@@ -17,8 +17,6 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
 from fdmm.config import load_model
 from fdmm.stepping import Model
 

@@ -330,7 +330,6 @@ class Model:
         -------
         StepResult
         """
-        t = {}
         c0 = time.perf_counter()
         props = self.marker_properties()
         c1 = time.perf_counter()

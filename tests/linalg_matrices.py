@@ -63,13 +63,6 @@ def saddle_point(nc: int = NC, kind: str = "sinker", pin: bool = True, seed: int
     return A, K.shape[0]
 
 
-@pytest.fixture(scope="module")
-def system():
-    A, nu = saddle_point()
-    x = np.random.default_rng(1).standard_normal(A.shape[0])
-    return A, nu, x, A @ x
-
-
 def rel_res(A, x, b):
     return np.linalg.norm(A @ x - b) / np.linalg.norm(b)
 

@@ -10,16 +10,7 @@ import pytest
 
 from fdmm.linalg import DirectSolver, SolverAccuracyWarning, SolverError, make_solver
 from fdmm.linalg.pardiso import PardisoSolver
-from linalg_matrices import (  # noqa: F401 - system is a fixture
-    BACKENDS,
-    HAS_PARDISO,
-    NC,
-    rel_err,
-    rel_res,
-    saddle_point,
-    sloppy_solver,
-    system,
-)
+from linalg_matrices import BACKENDS, HAS_PARDISO, NC, rel_err, rel_res, saddle_point, sloppy_solver
 
 
 # --------------------------------------------------------------------------

@@ -15,15 +15,7 @@ from fdmm import linalg
 from fdmm.linalg import SolverError, SolverFallbackWarning, available_backends, make_solver
 from fdmm.linalg.pardiso import PardisoSolver
 from fdmm.linalg.umfpack import UmfpackSolver
-from linalg_matrices import (  # noqa: F401 - system is a fixture
-    BACKENDS,
-    HAS_PARDISO,
-    needs_pardiso,
-    rel_err,
-    rel_res,
-    saddle_point,
-    system,
-)
+from linalg_matrices import BACKENDS, HAS_PARDISO, needs_pardiso, rel_err, rel_res, saddle_point
 
 
 # --------------------------------------------------------------------------

@@ -11,7 +11,7 @@ import scipy.sparse as sp
 
 from fdmm.linalg import SolverError, make_solver
 from fdmm.linalg.superlu import SuperLUSolver
-from linalg_matrices import BACKENDS, saddle_point, system  # noqa: F401 - system is a fixture
+from linalg_matrices import BACKENDS, saddle_point
 
 
 # --------------------------------------------------------------------------

@@ -15,7 +15,7 @@ from fdmm.linalg import SolverError, SolverFallbackWarning, available_backends, 
 from fdmm.linalg.pardiso import PardisoSolver
 from fdmm.linalg.superlu import SuperLUSolver
 from fdmm.linalg.umfpack import UmfpackSolver
-from linalg_matrices import BACKENDS, HAS_PARDISO, rel_err, saddle_point, system  # noqa: F401 - system is a fixture
+from linalg_matrices import BACKENDS, HAS_PARDISO, rel_err, saddle_point
 
 
 # --------------------------------------------------------------------------

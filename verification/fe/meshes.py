@@ -21,8 +21,12 @@ A mesh is a :class:`QuadMesh`: ``nodes`` of shape ``(N, 2)`` and ``cells`` of sh
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:  # for the annotation only: the case modules import this one (for their meshes)
+    from fdmm.verification.cases import Case
 
 __all__ = [
     "QuadMesh",
@@ -362,7 +366,7 @@ def _norms(err: np.ndarray, w: np.ndarray, area: float) -> dict:
     }
 
 
-def quadrature_errors(case: FECase, x, y, w, vx, vy, p, **params) -> dict:
+def quadrature_errors(case: Case, x, y, w, vx, vy, p, **params) -> dict:
     """Errors of numerical fields given at quadrature points.
 
     Parameters
