@@ -13,24 +13,12 @@ from fdmm.expressions import Expression
 from fdmm.grid import Grid
 from fdmm.laws import FrankKamenetskii, Hofmeister, ThermalExpansion
 from fdmm.materials import MaterialTable
+from model_texts import MANTLE_ONLY
 
-BASE = """
-[domain]
-x1 = 1000.0
-y1 = 500.0
-nx = 11
-ny = 6
-
-[materials.mantle]
-density = 3300
-viscosity = 1e21
-
+BASE = MANTLE_ONLY + """
 [materials.block]
 density = 3400
 viscosity = 1e22
-
-[time]
-steps = 3
 """
 
 

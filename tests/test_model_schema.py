@@ -8,27 +8,14 @@ from fdmm.boundary import (ALIASES, KINDS, BoundaryConditionError, SideBC, Tempe
                            normalise_kind)
 from fdmm.config import ConfigError, ModelConfig, apply_overrides, builtin_models, load_model
 from fdmm.config.paths import input_fields, is_model, unwrap
+from model_texts import MANTLE_ONLY
 
 DATA = pathlib.Path(__file__).resolve().parent / "data" / "model_toml_v0_1"
 
-BASE = """
-[domain]
-x1 = 1000.0
-y1 = 500.0
-nx = 11
-ny = 6
-
-[materials.mantle]
-density = 3300
-viscosity = 1e21
-
-[time]
-steps = 3
-"""
 
 
 def test_misspelt_scheme_parameter_and_material_key_in_one_error():
-    text = BASE + """
+    text = MANTLE_ONLY + """
 [materials.block]
 density = 3400
 viscosity = 1e22
@@ -52,7 +39,7 @@ h_factr = 0.5
 
 
 def test_registry_errors_are_collected_with_the_others():
-    text = BASE.replace("nx = 11", "nx = 1") + '\n[interpolator]\nname = "mic"\nstencil = "9-cell"\n'
+    text = MANTLE_ONLY.replace("nx = 11", "nx = 1") + '\n[interpolator]\nname = "mic"\nstencil = "9-cell"\n'
     with pytest.raises(ConfigError) as info:
         load_model(text)
     assert len(info.value.errors) == 2
@@ -68,7 +55,7 @@ def _file_side(field, name):
         kind = normalise_kind("temperature", name)
         side = f'"{name}"' if kind == "insulating" else f'{{kind = "{name}", value = 300}}'
     try:
-        cfg = load_model(BASE + f"\n[boundary.{field}]\ntop = {side}\n")
+        cfg = load_model(MANTLE_ONLY + f"\n[boundary.{field}]\ntop = {side}\n")
     except ConfigError:
         return None
     return getattr(cfg.boundary, field)["top"].kind
