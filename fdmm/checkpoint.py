@@ -12,6 +12,7 @@ diagnostics, bit for bit, as running N + M steps in one go with the same backend
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -93,6 +94,12 @@ def load_checkpoint(path: str | os.PathLike) -> CheckpointState:
     if meta.get("version") != VERSION:
         raise CheckpointError(f"checkpoint {str(p)!r} has format version {meta.get('version')}, "
                               f"this fdmm reads version {VERSION}")
+    step, t = meta.get("step"), meta.get("time")
+    if isinstance(step, bool) or not isinstance(step, int) or step < 0:
+        raise CheckpointError(f"checkpoint {str(p)!r} is damaged: its step is {step!r}, not a count >= 0")
+    if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or t < 0:
+        raise CheckpointError(f"checkpoint {str(p)!r} is damaged: its model time is {t!r}, "
+                              f"not a finite time >= 0")
     markers.next_id = int(meta["next_id"])
-    return CheckpointState(config_toml, int(meta["step"]), float(meta["time"]), markers,
+    return CheckpointState(config_toml, step, float(t), markers,
                            meta["rng_state"], meta["rows"], meta.get("collections", {}))

@@ -1,7 +1,8 @@
 """File output helpers: every write is atomic (temporary file in the same folder, then rename).
 
 A crash or a kill during a write leaves the previous version of the file intact and
-never a half-written one.
+never a half-written one. Files get the permissions a plain ``open()`` would give them
+(``0o666`` less the process umask), not the private mode of a temporary file.
 """
 
 from __future__ import annotations
@@ -12,6 +13,13 @@ import os
 import tempfile
 from pathlib import Path
 from typing import Any, Iterator
+
+
+def _umask() -> int:
+    """The process umask (read by setting it and restoring it at once)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 @contextlib.contextmanager
@@ -41,6 +49,7 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         yield tmp_path
         with open(tmp_path, "rb") as fh:
             os.fsync(fh.fileno())
+        os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp creates 0600 files
         os.replace(tmp_path, dest)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -44,12 +45,30 @@ def test_old_checkpoint_continues_bit_for_bit(model, tmp_path):
 
 
 def test_checkpoint_of_another_version_is_refused(tmp_path):
+    with pytest.raises(CheckpointError, match=rf"format version {VERSION + 1}.*reads version {VERSION}"):
+        load_checkpoint(_tampered(tmp_path, version=VERSION + 1))
+
+
+def _tampered(tmp_path, **changes):
     src = DATA / "falling-block-1e27" / "checkpoint_000003.npz"
     with np.load(src, allow_pickle=False) as data:
         arrays = {k: data[k] for k in data.files}
     meta = json.loads(str(arrays["meta"]))
-    meta["version"] = VERSION + 1
+    meta.update(changes)
     arrays["meta"] = np.array(json.dumps(meta))
-    np.savez(tmp_path / "future.npz", **arrays)
-    with pytest.raises(CheckpointError, match=rf"format version {VERSION + 1}.*reads version {VERSION}"):
-        load_checkpoint(tmp_path / "future.npz")
+    path = tmp_path / "tampered.npz"
+    np.savez(path, **arrays)
+    return path
+
+
+@pytest.mark.parametrize("changes,words", [
+    ({"time": float("nan")}, "model time is nan"),
+    ({"time": float("inf")}, "model time is inf"),
+    ({"time": -1.0}, "model time is -1.0"),
+    ({"time": "soon"}, "model time is 'soon'"),
+    ({"step": -3}, "step is -3"),
+    ({"step": 2.5}, "step is 2.5"),
+])
+def test_damaged_checkpoint_is_refused(tmp_path, changes, words):
+    with pytest.raises(CheckpointError, match=re.escape(words)):
+        load_checkpoint(_tampered(tmp_path, **changes))
