@@ -112,6 +112,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             print(f"{name:<24} {desc}")
             print(f"{'':<24} {path}")
         return 0
+    if args.steps is not None and args.steps < 0:
+        raise CLIError(f"--steps must be a whole number >= 0, got {args.steps}")
     end_time = parse_time(args.end_time) if args.end_time is not None else None
     if args.restart:
         if args.model:
@@ -131,8 +133,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     units = m.config.units
     scale, unit = (units.time_scale, units.time) if units.si else (1.0, "")
     state = "interrupted" if summary.interrupted else "finished"
-    print(f"{m.config.model.name}: {state} at step {summary.steps}, t = {summary.time / scale:.6g} {unit}; "
-          f"output in {summary.out}/ (open fields.pvd / markers.pvd in ParaView); "
+    print(f"{m.config.model.name}: {state} at step {summary.steps}, t = {summary.time / scale:.6g} {unit} "
+          f"({summary.reason}); output in {summary.out}/ (open fields.pvd / markers.pvd in ParaView); "
           f"checkpoint {summary.last_checkpoint.name if summary.last_checkpoint else '-'}")
     return 130 if summary.interrupted else 0
 
@@ -250,7 +252,8 @@ def _add_run(sub) -> None:
                        "files, PNG snapshots, diagnostics.csv and checkpoints in --out.")
     r.add_argument("model", nargs="?", help="a model file or a built-in model name (see --list)")
     r.add_argument("--out", default=None, help="output folder (default: out)")
-    r.add_argument("--steps", type=int, default=None, help="take at most this many steps now")
+    r.add_argument("--steps", type=int, default=None,
+                   help="take this many steps now (on a restart: this many more), instead of the model's time.steps")
     r.add_argument("--end-time", default=None, help="stop at this model time (e.g. '20 Myr' or seconds)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a model-file value, e.g. --set domain.nx=101 (repeatable)")

@@ -39,7 +39,11 @@ from fdmm.stepping import DIAGNOSTIC_COLUMNS, Model, StepResult
 
 @dataclass
 class RunSummary:
-    """What a run did (``steady``: it stopped because a steady state was reached, :mod:`fdmm.steady`)."""
+    """What a run did (``steady``: it stopped because a steady state was reached, :mod:`fdmm.steady`).
+
+    ``reason`` says why the run stopped, in words (the step count, the end time, a steady
+    state or an interrupt).
+    """
 
     out: Path
     steps: int
@@ -48,6 +52,7 @@ class RunSummary:
     rows: list
     last_checkpoint: Path | None
     steady: bool = False
+    reason: str = ""
 
 
 class _Interrupt:
@@ -193,12 +198,13 @@ class Runner:
     # ------------------------------------------------------------------ loop
     def run(self, steps: int | None = None, end_time: float | None = None, quiet: bool = False,
             progress: bool | None = None) -> RunSummary:
-        """Run until the model's end (``time.steps`` / ``time.end_time``) or ``steps`` more steps.
+        """Run until the model's end (``time.steps`` / ``time.end_time``), or for ``steps`` more steps.
 
         Parameters
         ----------
         steps : int, optional
-            Most steps to take in this call (a restart counts from where it starts).
+            Take this many steps now, from where the model stands (a restart continues for
+            ``steps`` more), in place of the model's ``time.steps``; ``end_time`` still applies.
         end_time : float, optional
             Overrides the model's ``time.end_time``.
         quiet : bool
@@ -209,9 +215,9 @@ class Runner:
         m = self.model
         tc = m.config.time
         end_time = tc.end_time if end_time is None else end_time
-        total = tc.steps
-        if steps is not None:
-            total = m.step + steps if total is None else min(total, m.step + steps)
+        if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or steps < 0):
+            raise ValueError(f"steps must be a whole number >= 0, got {steps!r}")
+        total = tc.steps if steps is None else m.step + steps
         if total is None and end_time is None:
             raise ValueError("the run has no end: give time.steps or time.end_time (or --steps / --end-time)")
         ocfg = m.config.output
@@ -270,5 +276,20 @@ class Runner:
         last_ck = self.checkpoint()
         if bar is not None:
             bar.close()
-        return RunSummary(self.out, m.step, m.time, interrupted, self.rows, last_ck, steady)
+        reason = self._stop_reason(interrupted, steady, total, steps, end_time)
+        return RunSummary(self.out, m.step, m.time, interrupted, self.rows, last_ck, steady, reason)
+
+    def _stop_reason(self, interrupted: bool, steady: bool, total: int | None, steps: int | None,
+                     end_time: float | None) -> str:
+        """Why the loop ended, in words, for the summary line."""
+        m = self.model
+        if interrupted:
+            return "interrupted (Ctrl-C): a checkpoint was written"
+        if steady:
+            return "steady state reached (time.steady_tolerance)"
+        if total is not None and m.step >= total:
+            return f"{steps} step(s) as asked (--steps)" if steps is not None else f"time.steps = {total} reached"
+        units = m.config.units
+        scale, unit = (units.time_scale, f" {units.time}") if units.si else (1.0, "")
+        return f"end time {end_time / scale:.6g}{unit} reached"
 

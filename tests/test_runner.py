@@ -179,3 +179,25 @@ def test_failed_write_cleans_up(tmp_path):
             raise RuntimeError("disk full")
     assert target.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["f.txt"]
+
+
+def test_steps_on_a_restart_are_more_steps(tmp_path, capsys):
+    # The README's example: a restart with --steps N continues for N more steps, past the model's time.steps.
+    out = tmp_path / "run"
+    assert main(["run", "falling-block-1e27", *[f"--set={s}" for s in SMALL], "--set=time.steps=2",
+                 "--set=output.png=false", "--set=output.paraview=false", "--quiet", "--out", str(out)]) == 0
+    assert "time.steps = 2 reached" in capsys.readouterr().out
+    assert main(["run", "--restart", str(out / "checkpoint_000002.npz"), "--steps", "3", "--quiet"]) == 0
+    said = capsys.readouterr().out
+    assert "finished at step 5" in said and "3 step(s) as asked (--steps)" in said
+    assert [int(r["step"]) for r in read_csv(out / "diagnostics.csv")] == [1, 2, 3, 4, 5]
+    assert main(["run", "--restart", str(out / "checkpoint_000005.npz"), "--steps", "-5"]) == 2
+    assert "--steps must be a whole number >= 0, got -5" in capsys.readouterr().err
+
+
+def test_end_time_is_named_as_the_reason(small_config, tmp_path):
+    cfg = small_config("falling-block-1e27", ["time.end_time='3 Myr'", "time.steps=1000", "output.png=false",
+                                              "output.paraview=false"])
+    summary = Runner(Model(cfg), tmp_path).run(quiet=True)
+    assert summary.reason == "end time 3 Myr reached"
+    assert summary.time == pytest.approx(3e6 * 365.25 * 86400, rel=1e-12)
