@@ -51,6 +51,10 @@ DIAGNOSTIC_COLUMNS = [
 ]
 #: Most repeats of a step's energy solve with a proportionally smaller ``dt``.
 MAX_REPEATS = 20
+#: A largest velocity below this fraction of the model's velocity scale is round-off: the model is at rest.
+#: (A uniform-density falling block: round-off 1e-23 m/s against a scale of 8e-6 m/s, 1e-18 of it; the
+#: sinking block with a 3 % density contrast moves at 1e-4 of it.)
+AT_REST = 1e-10
 
 
 @dataclass
@@ -236,18 +240,42 @@ class Model:
         return self.stokes.solve(fields.eta_s, fields.eta_n, fields.rho_vx, fields.rho_vy,
                                  self.config.physics.gravity)
 
-    def time_step(self, sol: StokesSolution, end_time: float | None) -> float:
-        """The step: the Courant limit, capped by ``max_dt`` and by the time left."""
+    def time_step(self, sol: StokesSolution, end_time: float | None, fields: GridFields | None = None) -> float:
+        """The step: the Courant limit, capped by ``max_dt`` and by the time left.
+
+        A flow slower than :data:`AT_REST` times the model's velocity scale (:meth:`velocity_scale`)
+        is round-off of a model at rest, not motion: its Courant limit is ignored. A model at
+        rest then steps by ``max_dt``, the time left, or, for thermal models, the diffusion
+        time of a cell (``min(dx, dy)^2 min(rho Cp) / max(k)``, needs ``fields``); with none of
+        these no step can be chosen and the error says so.
+        """
         tc = self.config.time
-        dt = courant_dt(self.grid, sol.vx, sol.vy, tc.courant)
+        at_rest = fields is not None and sol.vmax() <= AT_REST * self.velocity_scale(fields)
+        dt = np.inf if at_rest else courant_dt(self.grid, sol.vx, sol.vy, tc.courant)
+        if at_rest and self.thermal and fields.rhocp is not None:
+            g = self.grid
+            dt = min(g.dx, g.dy) ** 2 * float(np.min(fields.rhocp)) / float(np.max(fields.k))
         if tc.max_dt is not None:
             dt = min(dt, tc.max_dt)
         if end_time is not None:
             dt = min(dt, max(end_time - self.time, 0.0))
         if not np.isfinite(dt):
-            raise RuntimeError("the model is at rest and no max_dt is set: no time step can be chosen "
-                               "(set time.max_dt)")
+            raise RuntimeError(f"the model is at rest (largest velocity {sol.vmax():.3g}, round-off below "
+                               f"{AT_REST:g} x its velocity scale) and neither time.max_dt nor an end time "
+                               "bounds the step: set time.max_dt or time.end_time")
         return float(dt)
+
+    def velocity_scale(self, fields: GridFields) -> float:
+        """The Stokes velocity scale ``max|rho| |g| L^2 / min(eta)`` of the grid fields (``L``: the box's longer side).
+
+        The largest velocity the model's forces could drive; a direct solve's round-off is a
+        tiny fraction of it even where the flow is zero.
+        """
+        g = self.grid
+        rho = max(float(np.max(np.abs(fields.rho_vx))), float(np.max(np.abs(fields.rho_vy))))
+        eta = min(float(np.min(fields.eta_s)), float(np.min(fields.eta_n)))
+        length = max(g.x1 - g.x0, g.y1 - g.y0)
+        return rho * float(np.hypot(*self.config.physics.gravity)) * length ** 2 / eta
 
     def _energy(self, fields: GridFields, sol: StokesSolution, dt: float) -> EnergyStep:
         """Energy step with the temperature-change limit.
@@ -339,7 +367,7 @@ class Model:
             self.stokes.set_bcs(self.config.velocity_bcs(self.time))
         sol = self.solve_stokes(fields)
         c3 = time.perf_counter()
-        dt = self.time_step(sol, end_time)
+        dt = self.time_step(sol, end_time, fields)
         row: dict[str, Any] = {"repeats": 0, "dt_courant": dt}
         if self.thermal:
             if self.config.boundary.temperature_time_dependent:
