@@ -120,7 +120,7 @@ def _load_plugins() -> None:
             where += f" of {dist.name} {dist.version}"
         try:
             cls = ep.load()
-        except Exception as exc:  # a broken plugin must not break fdmm
+        except (Exception, SystemExit) as exc:  # a broken plugin, even one calling sys.exit, is skipped
             warnings.warn(f"skipping interpolator plugin ({where}): {type(exc).__name__}: {exc}",
                           InterpolatorPluginWarning, stacklevel=3)
             continue

@@ -105,3 +105,21 @@ def test_no_plugin_after_uninstall():
     assert "mic-half" not in interpolators.available()
     with pytest.raises(interpolators.UnknownInterpolatorError, match="available: mic, "):
         interpolators.get("mic-half")
+
+
+def test_plugin_that_exits_on_import_is_skipped(tmp_path, monkeypatch):
+    # A plugin calling sys.exit while it is imported must not stop every fdmm command with its exit code.
+    (tmp_path / "fdmm_exiting_plugin.py").write_text("import sys\nsys.exit(3)\n")
+    info = tmp_path / "fdmm_exiting_plugin-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: fdmm-exiting-plugin\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[fdmm.interpolators]\nexiting = fdmm_exiting_plugin:Nope\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    interpolators.clear_plugin_cache()
+    try:
+        with pytest.warns(interpolators.InterpolatorPluginWarning, match=r"skipping .*'exiting'.*SystemExit: 3"):
+            names = interpolators.available()
+        assert "exiting" not in names and "mic" in names
+    finally:
+        interpolators.clear_plugin_cache()
+        monkeypatch.delitem(__import__("sys").modules, "fdmm_exiting_plugin", raising=False)

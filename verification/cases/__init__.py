@@ -255,7 +255,7 @@ def _load() -> None:
         for ep in entry_points(group=ENTRY_POINT_GROUP):
             try:
                 register(ep.load(), origin=f"entry point {ep.name!r} = {ep.value!r}")
-            except Exception as exc:  # a broken plugin must not break fdmm
+            except (Exception, SystemExit) as exc:  # a broken plugin, even one calling sys.exit, is skipped
                 warnings.warn(f"skipping verification case plugin {ep.name!r} = {ep.value!r}: "
                               f"{type(exc).__name__}: {exc}", UserWarning, stacklevel=3)
 
