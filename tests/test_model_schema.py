@@ -138,3 +138,12 @@ def test_reference_docs_match_the_schema():
     assert page == docs.reference_markdown(), \
         "docs/model-files.md is out of date: run python -m fdmm.config.docs --write"
     assert "### `[markers]`" in page and "| `per_cell` | integer | `16` | >= 1 |" in page
+
+
+def test_a_model_path_may_contain_toml_characters(tmp_path):
+    path = tmp_path / "run[a=1].toml"
+    path.write_text((DATA / "falling-block.toml").read_text())
+    cfg = load_model(str(path))
+    assert cfg.source == str(path) and cfg.model.name == "falling-block"
+    assert load_model('model.name = "x"\n[domain]\nx1 = 1.0\ny1 = 1.0\nnx = 3\nny = 3\n'
+                      '[materials.a]\ndensity = 1.0\nviscosity = 1.0\n[time]\nsteps = 1').model.name == "x"

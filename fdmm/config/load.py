@@ -47,6 +47,19 @@ def _read_path(source: str | os.PathLike) -> tuple[str, str]:
         raise ConfigError([f"cannot read model file: {exc}"], str(path)) from None
 
 
+def _names_a_file(text: str) -> bool:
+    """Whether a string is a path or a built-in model name rather than TOML text.
+
+    A one-line string is a path when such a file exists (its name may contain ``=`` or
+    ``[``), and otherwise unless it looks like TOML (a key assignment or a table header).
+    """
+    if "\n" in text:
+        return False
+    if Path(text).is_file():
+        return True
+    return "=" not in text and "[" not in text
+
+
 def read_source(source: str | os.PathLike | Mapping[str, Any]) -> tuple[dict[str, Any], str]:
     """The raw dict of a model source and its label (the path, ``"<text>"`` or ``"<dict>"``).
 
@@ -61,8 +74,7 @@ def read_source(source: str | os.PathLike | Mapping[str, Any]) -> tuple[dict[str
     """
     if isinstance(source, Mapping):
         return copy.deepcopy(dict(source)), "<dict>"
-    if isinstance(source, os.PathLike) or (isinstance(source, str) and "\n" not in source and "=" not in source
-                                           and "[" not in source):
+    if isinstance(source, os.PathLike) or (isinstance(source, str) and _names_a_file(source)):
         text, label = _read_path(source)
     elif isinstance(source, str):
         text, label = source, "<text>"
@@ -118,7 +130,8 @@ def load_model(source: str | os.PathLike | Mapping[str, Any],
     ----------
     source : path-like, str or mapping
         A model file path, a built-in model name (see :func:`builtin_models`),
-        TOML text (any string with a newline, ``=`` or ``[``), or a dict as
+        TOML text (a string with a newline, or one line with ``=`` or ``[`` that names
+        no existing file), or a dict as
         from :meth:`ModelConfig.to_dict`.
     overrides : sequence of str, optional
         ``"key.path=value"`` items applied before validation (:func:`fdmm.config.apply_overrides`).
