@@ -185,14 +185,18 @@ class _Compare(Node):
     rest: tuple[Node, ...]
 
     def eval(self, env):
-        left = self.first.eval(env)
+        # A comparison with an undefined (NaN) operand is undefined too, not False: a predicate
+        # such as ``sqrt(x - 1) > 0`` must not silently read "outside" where it has no value.
+        left = np.asarray(self.first.eval(env), dtype=float)
+        undefined = np.isnan(left)
         out = None
         for func, node in zip(self.funcs, self.rest):
-            right = node.eval(env)
+            right = np.asarray(node.eval(env), dtype=float)
+            undefined = undefined | np.isnan(right)
             term = func(left, right)
             out = term if out is None else np.logical_and(out, term)
             left = right
-        return out
+        return np.where(undefined, np.nan, out) if np.any(undefined) else out
 
 
 @dataclass(frozen=True, slots=True)

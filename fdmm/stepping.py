@@ -35,6 +35,7 @@ from fdmm import interpolators
 from fdmm import subgrid
 from fdmm.advection import MarkerAdvector, courant_dt
 from fdmm.config import ModelConfig, initial_temperature, layout_phase
+from fdmm.config.evaluated import check_layout_predicates, check_temperature_boundary, check_velocity_boundary
 from fdmm.fields import OPTIONAL_SOURCES, GridFields, interpolated_fields
 from fdmm.markers import Markers
 from fdmm.materials import MaterialTable
@@ -114,8 +115,12 @@ class Model:
         self.rng = np.random.default_rng(mc.seed + 7919)
         if rng_state is not None:
             self.rng.bit_generator.state = rng_state
+        check_velocity_boundary(config, self.grid, 0.0)
+        if self.thermal:
+            check_temperature_boundary(config, self.grid, 0.0)
         if markers is None:
             markers = Markers.seed(self.grid, mc.per_cell, mc.layout, mc.seed)
+            check_layout_predicates(config, markers.x, markers.y)
             phase = layout_phase(config, markers.x, markers.y)
             markers.add_field("phase", dtype=np.int32, values=phase)
             if self.thermal or self.materials.needs_temperature():
@@ -364,6 +369,7 @@ class Model:
         fields = self.grid_fields(props)
         c2 = time.perf_counter()
         if self.config.boundary.velocity_time_dependent:
+            check_velocity_boundary(self.config, self.grid, self.time)
             self.stokes.set_bcs(self.config.velocity_bcs(self.time))
         sol = self.solve_stokes(fields)
         c3 = time.perf_counter()
@@ -371,6 +377,7 @@ class Model:
         row: dict[str, Any] = {"repeats": 0, "dt_courant": dt}
         if self.thermal:
             if self.config.boundary.temperature_time_dependent:
+                check_temperature_boundary(self.config, self.grid, self.time)
                 self.energy.bcs = self.config.temperature_bcs(self.time)
             estep = self._energy(fields, sol, dt)
             res, dt = estep.result, estep.dt

@@ -190,3 +190,11 @@ def test_overflow_and_invalid_values_are_quiet_floats():
         v = Expression("10 ** 1000 + sqrt(x) + 1 / x")(x=np.array([-1.0, 0.0]))
     assert np.isinf(v[1]) and np.isnan(v[0])
     assert Expression("sqrt(x) if x > 0 else 0")(x=np.array([-4.0, 4.0])).tolist() == [0.0, 2.0]
+
+
+def test_comparison_with_an_undefined_operand_is_undefined():
+    # NaN > 100 is False in floating point; a predicate with no value somewhere must say so (NaN), not "outside"
+    e = Expression("sqrt(x - 1) > 0")
+    v = e(x=np.array([0.0, 2.0]))
+    assert np.isnan(v[0]) and v[1] == 1.0
+    assert Expression("x < 1")(x=np.array([0.0, 2.0])).tolist() == [1.0, 0.0]  # defined: unchanged
