@@ -223,13 +223,7 @@ class Runner:
         ocfg = m.config.output
         every = max(int(ocfg.every), 1)
         ck_every = ocfg.checkpoint_every
-        show = (not quiet) and (sys.stderr.isatty() if progress is None else progress)
-        bar = None
-        if show:
-            from tqdm import tqdm
-
-            bar = tqdm(total=(total - m.step) if total is not None else None, unit="step", dynamic_ncols=True,
-                       file=sys.stderr)
+        bar = self._progress_bar(total, quiet, progress)
         last_ck = None
         interrupted = False
         steady = False
@@ -278,6 +272,15 @@ class Runner:
             bar.close()
         reason = self._stop_reason(interrupted, steady, total, steps, end_time)
         return RunSummary(self.out, m.step, m.time, interrupted, self.rows, last_ck, steady, reason)
+
+    def _progress_bar(self, total: int | None, quiet: bool, progress: bool | None):
+        """A tqdm bar on stderr (when it is a terminal, unless ``quiet``; ``progress`` forces it), or None."""
+        if quiet or not (sys.stderr.isatty() if progress is None else progress):
+            return None
+        from tqdm import tqdm
+
+        return tqdm(total=(total - self.model.step) if total is not None else None, unit="step",
+                    dynamic_ncols=True, file=sys.stderr)
 
     def _stop_reason(self, interrupted: bool, steady: bool, total: int | None, steps: int | None,
                      end_time: float | None) -> str:
