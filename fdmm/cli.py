@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -101,8 +102,21 @@ def _with_param(param: str) -> str:
     return ", ".join(n for n in cases.available() if param in cases.get(n).defaults)
 
 
+def _end_time(text: str) -> float:
+    """``--end-time``: a bare number is model time (seconds, or nondimensional time); else ``"20 Myr"``."""
+    from fdmm.config import parse_time
+
+    try:
+        value = float(text)
+    except ValueError:
+        value = parse_time(text)
+    if not math.isfinite(value) or value < 0:
+        raise CLIError(f"--end-time must be a finite model time >= 0, got {text!r}")
+    return value
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
-    from fdmm.config import builtin_models, load_model, parse_time
+    from fdmm.config import builtin_models, load_model
     from fdmm.runner import Runner
     from fdmm.stepping import Model
 
@@ -114,7 +128,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return 0
     if args.steps is not None and args.steps < 0:
         raise CLIError(f"--steps must be a whole number >= 0, got {args.steps}")
-    end_time = parse_time(args.end_time) if args.end_time is not None else None
+    if args.out is not None and not args.out.strip():
+        raise CLIError("--out must name a folder")
+    end_time = _end_time(args.end_time) if args.end_time is not None else None
     if args.restart:
         if args.model:
             raise CLIError("give either MODEL or --restart, not both (a checkpoint carries its model)")
@@ -254,7 +270,9 @@ def _add_run(sub) -> None:
     r.add_argument("--out", default=None, help="output folder (default: out)")
     r.add_argument("--steps", type=int, default=None,
                    help="take this many steps now (on a restart: this many more), instead of the model's time.steps")
-    r.add_argument("--end-time", default=None, help="stop at this model time (e.g. '20 Myr' or seconds)")
+    r.add_argument("--end-time", default=None,
+                   help="stop at this model time: '20 Myr', or a bare number in model time units "
+                        "(seconds in SI, nondimensional time in Rayleigh-number models)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a model-file value, e.g. --set domain.nx=101 (repeatable)")
     r.add_argument("--restart", default=None, metavar="CHECKPOINT",

@@ -28,3 +28,29 @@ def test_version(capsys):
         main(["--version"])
     assert info.value.code == 0
     assert capsys.readouterr().out.strip() == f"fdmm {__version__}" != "fdmm unknown"
+
+
+@pytest.mark.parametrize("argv,words", [
+    (["--steps", "-5"], "--steps must be a whole number >= 0, got -5"),
+    (["--end-time", "nan Myr"], "time 'nan Myr' is not finite"),
+    (["--end-time", "-1"], "--end-time must be a finite model time >= 0, got '-1'"),
+    (["--end-time", "inf"], "--end-time must be a finite model time >= 0, got 'inf'"),
+    (["--out", ""], "--out must name a folder"),
+    (["--set", "output.directory=/tmp/elsewhere"], "output.directory: must be a path relative to where the run"),
+    (["--set", "output.directory=../up"], "without '..'"),
+])
+def test_bad_run_arguments_are_refused(argv, words, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "falling-block", *argv]) == 2
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err
+    assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_end_time_as_a_bare_number_is_model_time(tmp_path, capsys):
+    # a nondimensional (Rayleigh-number) model takes its end time as a bare number
+    small = ["domain.nx=9", "domain.ny=9", "markers.per_cell=4", "output.png=false", "output.paraview=false"]
+    assert main(["run", "blankenbach-1a", *[f"--set={s}" for s in small], "--end-time", "0.001", "--quiet",
+                 "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "end time 0.001 reached" in out

@@ -11,7 +11,7 @@ interpolators (:func:`fdmm.interpolators.available`, parameters checked by
 
 import math
 import re
-from pathlib import Path
+from pathlib import Path, PurePath
 from types import MappingProxyType
 from typing import Annotated, Any, ClassVar, Mapping
 
@@ -464,7 +464,21 @@ class OutputConfig(Section):
     paraview: bool = Field(True, description="Write ParaView files.")
     checkpoint_every: Integer = Field(0, ge=0, description="Checkpoint every this many steps (0: never).")
     markers_in_png: Integer = Field(0, ge=0, description="Markers drawn in the images.")
-    directory: str | None = Field(None, description="Output directory.")
+    directory: str | None = Field(None, description="Output directory, relative to where the run is started "
+                                                     "(the command line's --out wins).")
+
+    @field_validator("directory")
+    @classmethod
+    def _relative(cls, v: str | None) -> str | None:
+        if v is None:
+            return v
+        path = PurePath(v)
+        if not v.strip():
+            raise problem("must name a folder (or leave the key out: the default is 'out')")
+        if path.is_absolute() or ".." in path.parts:
+            raise problem(f"must be a path relative to where the run is started, without '..', got {v!r} "
+                          "(give an absolute path on the command line: --out)")
+        return v
 
 
 Backend = choice("solver backend", _backends)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 
 from fdmm.config.errors import suggestion
@@ -53,6 +54,8 @@ def parse_time(text: str) -> float:
     except ValueError:
         raise ValueError(f"cannot read time {text!r}: expected '<number> <unit>' with unit one of "
                          f"{', '.join(TIME_UNITS)}") from None
+    if not math.isfinite(value):
+        raise ValueError(f"time {text!r} is not finite")
     if unit not in TIME_UNITS:
         hint = _TIME_HINTS.get(unit)
         hint = f"; did you mean {hint!r}?" if hint else suggestion(unit, TIME_UNITS)
