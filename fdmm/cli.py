@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
 from pathlib import Path
 
@@ -152,7 +153,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"{m.config.model.name}: {state} at step {summary.steps}, t = {summary.time / scale:.6g} {unit} "
           f"({summary.reason}); output in {summary.out}/ (open fields.pvd / markers.pvd in ParaView); "
           f"checkpoint {summary.last_checkpoint.name if summary.last_checkpoint else '-'}")
-    return 130 if summary.interrupted else 0
+    return 128 + (summary.signal or signal.SIGINT) if summary.interrupted else 0  # 130 Ctrl-C, 143 SIGTERM
 
 
 def _cmd_crosscheck(args: argparse.Namespace) -> int:

@@ -21,6 +21,7 @@ set the run also stops once the Nusselt numbers and vrms have stopped changing
 
 from __future__ import annotations
 
+import re
 import signal
 import sys
 import time
@@ -53,30 +54,50 @@ class RunSummary:
     last_checkpoint: Path | None
     steady: bool = False
     reason: str = ""
+    signal: int | None = None
+
+
+#: Temporary files of the atomic writes (fdmm.io.atomic_path) of a run's outputs: ``.<name>.<8 chars><suffix>``.
+_TEMPORARY = re.compile(r"^\.((fields|markers|snapshot|checkpoint)_\d+\.\w+|diagnostics\.csv|model\.toml|"
+                        r"(fields|markers)\.pvd)\.[a-z0-9_]{8}(\.\w+)?$")
+
+
+def _remove_stale_temporaries(out: Path) -> list[Path]:
+    """Remove what a killed writer left of its temporary files in the output folder ``out``."""
+    stale = [p for p in out.iterdir() if _TEMPORARY.match(p.name) and p.is_file()]
+    for p in stale:
+        p.unlink(missing_ok=True)
+    return stale
 
 
 class _Interrupt:
-    """SIGINT handler: the first Ctrl-C asks the loop to stop after this step, the second aborts."""
+    """SIGINT and SIGTERM handler: the first signal asks the loop to stop after this step (a checkpoint
+    follows), a second SIGINT aborts at once; ``signal`` records which one came (for the exit status)."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self):
         self.requested = False
-        self._old = None
+        self.signal: int | None = None
+        self._old: dict = {}
 
     def __enter__(self):
-        try:
-            self._old = signal.signal(signal.SIGINT, self._handle)
-        except ValueError:  # not in the main thread
-            self._old = None
+        for sig in self.SIGNALS:
+            try:
+                self._old[sig] = signal.signal(sig, self._handle)
+            except ValueError:  # not in the main thread
+                break
         return self
 
     def _handle(self, signum, frame):
-        if self.requested:
+        if self.requested and signum == signal.SIGINT:
             raise KeyboardInterrupt
         self.requested = True
+        self.signal = self.signal or signum
 
     def __exit__(self, *exc):
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
 
 
 def output_fields(model: Model, result: StepResult) -> tuple[dict, dict]:
@@ -132,6 +153,7 @@ class Runner:
             self.steady.prime(self.rows)
         #: What :meth:`from_checkpoint` added and removed when the grid changed (a PopulationReport), else None.
         self.regrid_report = None
+        _remove_stale_temporaries(self.out)
         write_text(self.out / "model.toml", model.config.to_toml())
 
     @classmethod
@@ -221,57 +243,58 @@ class Runner:
         if total is None and end_time is None:
             raise ValueError("the run has no end: give time.steps or time.end_time (or --steps / --end-time)")
         ocfg = m.config.output
-        every = max(int(ocfg.every), 1)
-        ck_every = ocfg.checkpoint_every
         bar = self._progress_bar(total, quiet, progress)
-        last_ck = None
-        interrupted = False
-        steady = False
+        interrupted = steady = False
         # The rows so far, atomically (a restart drops any rows written after its checkpoint);
         # then one appended line per step, and an atomic rewrite at every checkpoint.
         self._write_diagnostics()
-        with _Interrupt() as stop:
+        with _Interrupt() as stop:  # also over the final writes: a signal then still ends in a checkpoint
             while (total is None or m.step < total) and (end_time is None or m.time < end_time * (1 - 1e-12)):
-                step0, t0 = m.step, m.time
-                write_now = step0 % every == 0  # outputs show the state at the start of the step
-                c = time.perf_counter()
-                if write_now and ocfg.paraview:
-                    self._write_markers()
-                t_out = time.perf_counter() - c
-                result = m.advance(end_time)
-                c = time.perf_counter()
-                if write_now:
-                    self._write_fields(result, step0, t0)
-                    self._last_output = step0
-                result.row["t_output"] = t_out + time.perf_counter() - c
+                row = self._step(end_time)
                 if self.steady is not None:
-                    steady = self.steady.update(result.row)
-                    result.row["steady_change"] = self.steady.change
-                self.rows.append(result.row)
-                append_csv_row(self.out / "diagnostics.csv", result.row, DIAGNOSTIC_COLUMNS)
-                if ck_every and m.step % ck_every == 0:
-                    last_ck = self.checkpoint()
+                    steady = self.steady.update(row)
+                    row["steady_change"] = self.steady.change
+                self.rows.append(row)
+                append_csv_row(self.out / "diagnostics.csv", row, DIAGNOSTIC_COLUMNS)
+                if ocfg.checkpoint_every and m.step % ocfg.checkpoint_every == 0:
+                    self.checkpoint()
                 if bar is not None:
                     bar.update(1)
                     scale = m.config.units.time_scale if m.config.units.si else 1.0
                     bar.set_postfix_str(f"t={m.time / scale:.4g} {m.config.units.time if m.config.units.si else ''}"
-                                        f" dt={result.row['dt'] / scale:.3g}")
-                if stop.requested:
-                    interrupted = True
+                                        f" dt={row['dt'] / scale:.3g}")
+                interrupted = stop.requested
+                if interrupted or steady:
                     break
-                if steady:
-                    break
-        if getattr(self, "_last_output", None) != m.step:
-            # The final state: one more Stokes solve for its fields, outputs labelled with the final time.
-            if ocfg.paraview:
-                self._write_markers()
-            self._write_fields(m.snapshot(), m.step, m.time)
-            self._last_output = m.step
-        last_ck = self.checkpoint()
+            if getattr(self, "_last_output", None) != m.step:
+                # The final state: one more Stokes solve for its fields, outputs labelled with the final time.
+                if ocfg.paraview:
+                    self._write_markers()
+                self._write_fields(m.snapshot(), m.step, m.time)
+                self._last_output = m.step
+            last_ck = self.checkpoint()
+            interrupted = interrupted or stop.requested
         if bar is not None:
             bar.close()
-        reason = self._stop_reason(interrupted, steady, total, steps, end_time)
-        return RunSummary(self.out, m.step, m.time, interrupted, self.rows, last_ck, steady, reason)
+        reason = self._stop_reason(interrupted, steady, total, steps, end_time, stop.signal)
+        return RunSummary(self.out, m.step, m.time, interrupted, self.rows, last_ck, steady, reason, stop.signal)
+
+    def _step(self, end_time: float | None) -> dict:
+        """One step with the outputs due at its start; its diagnostics row (with ``t_output``)."""
+        m = self.model
+        step0, t0 = m.step, m.time
+        write_now = step0 % max(int(m.config.output.every), 1) == 0  # outputs show the state at the step's start
+        c = time.perf_counter()
+        if write_now and m.config.output.paraview:
+            self._write_markers()
+        t_out = time.perf_counter() - c
+        result = m.advance(end_time)
+        c = time.perf_counter()
+        if write_now:
+            self._write_fields(result, step0, t0)
+            self._last_output = step0
+        result.row["t_output"] = t_out + time.perf_counter() - c
+        return result.row
 
     def _progress_bar(self, total: int | None, quiet: bool, progress: bool | None):
         """A tqdm bar on stderr (when it is a terminal, unless ``quiet``; ``progress`` forces it), or None."""
@@ -283,11 +306,12 @@ class Runner:
                     dynamic_ncols=True, file=sys.stderr)
 
     def _stop_reason(self, interrupted: bool, steady: bool, total: int | None, steps: int | None,
-                     end_time: float | None) -> str:
+                     end_time: float | None, signum: int | None = None) -> str:
         """Why the loop ended, in words, for the summary line."""
         m = self.model
         if interrupted:
-            return "interrupted (Ctrl-C): a checkpoint was written"
+            name = "SIGTERM" if signum == signal.SIGTERM else "Ctrl-C"
+            return f"interrupted ({name}): a checkpoint was written"
         if steady:
             return "steady state reached (time.steady_tolerance)"
         if total is not None and m.step >= total:
