@@ -113,7 +113,7 @@ def run_case(args, name: str, n: int, contrast: float | None) -> dict:
                                         refill_to=load_model(name).markers.per_cell)
         print(f"{name} at {n} nodes starts from {coarse} (step {runner.model.step})", file=sys.stderr, flush=True)
     else:
-        runner = Runner(Model(load_model(name, overrides=overrides)), folder)
+        runner = Runner(Model(load_model(name, overrides=overrides)), folder, overwrite=True)  # no checkpoint: anew
     model = runner.model
     cfg = model.config
     t_wall = time.perf_counter()

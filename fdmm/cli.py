@@ -135,7 +135,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.restart:
         if args.model:
             raise CLIError("give either MODEL or --restart, not both (a checkpoint carries its model)")
-        runner = Runner.from_checkpoint(args.restart, args.out, args.set)
+        runner = Runner.from_checkpoint(args.restart, args.out, args.set, overwrite=args.overwrite)
         if runner.regrid_report is not None:
             g = runner.model.grid
             print(f"restart on a new grid ({g.nx} x {g.ny} nodes): population control added "
@@ -144,7 +144,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     else:
         cfg = load_model(args.model or "falling-block", overrides=args.set or None)
         out = args.out or cfg.output.directory or "out"
-        runner = Runner(Model(cfg), out)
+        runner = Runner(Model(cfg), out, overwrite=args.overwrite)
     summary = runner.run(steps=args.steps, end_time=end_time, quiet=args.quiet)
     m = runner.model
     units = m.config.units
@@ -279,6 +279,8 @@ def _add_run(sub) -> None:
     r.add_argument("--restart", default=None, metavar="CHECKPOINT",
                    help="continue from a checkpoint file (with --set, also on another grid: docs/running.md)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--overwrite", action="store_true",
+                   help="replace another run's outputs in the output folder (default: refuse the folder)")
     r.add_argument("--list", action="store_true", help="list the built-in models and exit")
     r.set_defaults(func=_cmd_run)
 

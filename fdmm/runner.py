@@ -34,6 +34,7 @@ from fdmm.checkpoint import checkpoint_name, load_checkpoint, save_checkpoint
 from fdmm.config import load_model
 from fdmm.io import write_text
 from fdmm.output import PVDCollection, append_csv_row, write_csv, write_grid_vti, write_markers_vtp
+from fdmm.run_folder import claim
 from fdmm.steady import SteadyStateDetector
 from fdmm.stepping import DIAGNOSTIC_COLUMNS, Model, StepResult
 
@@ -133,12 +134,22 @@ class Runner:
         Diagnostics rows of the earlier part of a restarted run.
     collections : dict, optional
         ParaView collection entries of the earlier part of a restarted run.
+    continuing : bool
+        The folder's outputs are this run's own (a restart into its folder).
+    overwrite : bool
+        Remove another run's outputs from the folder instead of refusing it.
+
+    Raises
+    ------
+    fdmm.run_folder.RunFolderError
+        The folder is in use by a live run, or holds another run's outputs (:func:`fdmm.run_folder.claim`).
     """
 
-    def __init__(self, model: Model, out, rows: list | None = None, collections: dict | None = None):
+    def __init__(self, model: Model, out, rows: list | None = None, collections: dict | None = None, *,
+                 continuing: bool = False, overwrite: bool = False):
         self.model = model
         self.out = Path(out)
-        self.out.mkdir(parents=True, exist_ok=True)
+        self._lock = claim(self.out, continuing=continuing, overwrite=overwrite)
         self.rows = list(rows or [])
         # ParaView shows the collection's time stamps: write them in the model's display unit.
         self.time_scale = model.config.units.time_scale if model.config.units.si else 1.0
@@ -158,7 +169,7 @@ class Runner:
 
     @classmethod
     def from_checkpoint(cls, path, out=None, overrides=None, *, refill_to: int | None = None,
-                        history: bool = True) -> "Runner":
+                        history: bool = True, overwrite: bool = False) -> "Runner":
         """Continue the run saved in checkpoint ``path`` (in its folder unless ``out`` is given).
 
         ``overrides`` (``"key=value"`` strings) change the model on the way; a changed
@@ -176,7 +187,9 @@ class Runner:
         regrid = cfg.domain != saved.domain
         report = model.refill_markers(refill_to) if regrid else None
         out = Path(out) if out is not None else Path(path).parent
-        runner = cls(model, out, state.rows if history else None, state.collections if history else None)
+        own = out.resolve() == Path(path).resolve().parent
+        runner = cls(model, out, state.rows if history else None, state.collections if history else None,
+                     continuing=own, overwrite=overwrite)
         if regrid:
             runner.regrid_report = report
             # the steady-state test starts afresh on the new grid (earlier rows are another resolution)
@@ -242,6 +255,18 @@ class Runner:
         total = tc.steps if steps is None else m.step + steps
         if total is None and end_time is None:
             raise ValueError("the run has no end: give time.steps or time.end_time (or --steps / --end-time)")
+        if self._lock is None:  # a second run() of this runner: its folder, its outputs
+            self._lock = claim(self.out, continuing=True)
+        try:
+            return self._loop(total, steps, end_time, quiet, progress)
+        finally:
+            self._lock.close()
+            self._lock = None
+
+    def _loop(self, total: int | None, steps: int | None, end_time: float | None, quiet: bool,
+              progress: bool | None) -> RunSummary:
+        """The steps of :meth:`run`, in the folder this runner holds."""
+        m = self.model
         ocfg = m.config.output
         bar = self._progress_bar(total, quiet, progress)
         interrupted = steady = False
