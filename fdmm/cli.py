@@ -346,6 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fdmm", description="Hybrid finite-difference / meshless-marker "
                                      "geodynamic modelling")
     parser.add_argument("--version", action="version", version=f"fdmm {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show the traceback of a failure")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for add in (_add_verify, _add_run, _add_crosscheck, _add_report, _add_interpolators):
         add(sub)
@@ -361,18 +362,25 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return args.func(args)
-    except CLIError as exc:
-        print(f"fdmm: error: {exc}", file=sys.stderr)
-        return 2
-    except ValueError as exc:  # input errors from the library name the field and the allowed values
-        print(f"fdmm: error: {exc}", file=sys.stderr)
-        return 2
-    except RuntimeError as exc:  # solver failures say why
-        print(f"fdmm: solver error: {exc}", file=sys.stderr)
-        return 1
     except BrokenPipeError:  # output piped into a reader that stopped early (``fdmm run --list | head``)
         sys.stderr.close()  # nothing more can be said; keep Python from reporting the closed pipe at exit
         return 1
+    except (CLIError, ValueError, RuntimeError, OSError) as exc:
+        if args.debug:
+            raise
+        print(f"fdmm: {_describe_failure(exc)}", file=sys.stderr)
+        return 2 if isinstance(exc, (CLIError, ValueError)) else 1
+
+
+def _describe_failure(exc: Exception) -> str:
+    """One line for a failure: input errors name the field and the allowed values, solver failures say why,
+    file-system errors name the path."""
+    if isinstance(exc, (CLIError, ValueError)):
+        return f"error: {exc}"
+    if isinstance(exc, OSError):
+        where = f": {exc.filename}" if exc.filename else ""
+        return f"error: {exc.strerror or exc}{where} (run again with --debug for the traceback)"
+    return f"solver error: {exc}"
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -54,3 +54,15 @@ def test_end_time_as_a_bare_number_is_model_time(tmp_path, capsys):
                  "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "end time 0.001 reached" in out
+
+
+@pytest.mark.parametrize("where", ["file", "under-file"])
+def test_an_unusable_output_folder_is_one_line(tmp_path, capsys, where):
+    f = tmp_path / "plain.txt"
+    f.write_text("x")
+    out = f if where == "file" else f / "sub"
+    assert main(["run", "falling-block", "--out", str(out), "--quiet"]) in (1, 2)
+    err = capsys.readouterr().err
+    assert err.startswith("fdmm: error: ") and str(f) in err and "Traceback" not in err
+    with pytest.raises(OSError if where == "under-file" else ValueError):
+        main(["--debug", "run", "falling-block", "--out", str(out), "--quiet"])
