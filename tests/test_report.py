@@ -12,9 +12,6 @@ import csv
 import json
 import math
 import re
-import subprocess
-import sys
-import time
 from html.parser import HTMLParser
 
 import numpy as np
@@ -82,16 +79,6 @@ class _Index(HTMLParser):
             self._cell.append(data)
         if self._heading is not None:
             self._heading.append(data)
-
-
-@pytest.fixture(scope="module")
-def quick_report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("report")
-    t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "fdmm.cli", "report", "--quick", "--out", str(out)],
-                          capture_output=True, text=True, timeout=2 * QUICK_LIMIT_S)
-    wall = time.perf_counter() - t0
-    return {"out": out, "proc": proc, "wall": wall}
 
 
 @pytest.fixture(scope="module")
