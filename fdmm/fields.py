@@ -40,6 +40,19 @@ OPTIONAL_SOURCES: dict[str, str] = {"Hr": "radiogenic_heat", "rho": "density", "
 DERIVED_INPUTS: dict[str, tuple[str, ...]] = {"P": ("rho",)}
 
 
+#: Names for ``[output] fields`` and the arrays of the ParaView grid files each selects
+#: (velocity is written as one vector at the nodes; eta_s also as its log10).
+WRITABLE: dict[str, tuple[str, ...]] = {
+    "phase": ("phase",), "rho": ("rho",), "eta_s": ("eta_s", "log10_eta_s"), "eta_n": ("eta_n",),
+    "vx": ("velocity",), "vy": ("velocity",), "p": ("p",), "T": ("T",), "k": ("k",),
+}
+
+
+def written_arrays(names) -> set[str]:
+    """The ParaView array names that ``[output] fields`` names select (see :data:`WRITABLE`)."""
+    return {a for n in names for a in WRITABLE[n]}
+
+
 @dataclass
 class GridFields:
     """Material fields on the grid for one step (see the module table for locations).

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from fdmm.checkpoint import checkpoint_name, load_checkpoint, save_checkpoint
+from fdmm.fields import written_arrays
 from fdmm.config import load_model
 from fdmm.io import write_text
 from fdmm.output import PVDCollection, append_csv_row, write_csv, write_grid_vti, write_markers_vtp
@@ -210,7 +211,9 @@ class Runner:
         cfg = m.config.output
         if cfg.paraview:
             name = f"fields_{step:06d}.vti"
-            write_grid_vti(self.out / name, m.grid, nodes, centres, self.length_scale)
+            keep = written_arrays(cfg.fields)  # [output] fields
+            write_grid_vti(self.out / name, m.grid, {k: v for k, v in nodes.items() if k in keep},
+                           {k: v for k, v in centres.items() if k in keep}, self.length_scale)
             self.pvd["fields"].add(t / self.time_scale, self.out / name)
         if cfg.png:
             from fdmm.plotting import plot_snapshot

@@ -1,6 +1,7 @@
 """The time loop: restarts repeat bit for bit, Ctrl-C checkpoints, outputs are complete and atomic."""
 
 import multiprocessing as mp
+import re
 import os
 import signal
 import time
@@ -240,3 +241,12 @@ def test_stale_temporary_files_are_removed_when_a_run_starts(small_config, tmp_p
     Runner(Model(small_config("falling-block-1e27")), tmp_path)
     assert not any(p.exists() for p in stale)
     assert all(p.exists() for p in keep)
+
+
+def test_output_fields_choose_what_paraview_files_hold(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "falling-block", *[f"--set={s}" for s in SMALL], "--set=time.steps=1",
+                 "--set=output.png=false", "--set=output.fields=['p', 'vx']", "--quiet", "--out", str(out)]) == 0
+    text = (out / "fields_000000.vti").read_text(errors="replace")
+    names = set(re.findall(r'Name="([^"]+)"', text))
+    assert {"p", "velocity"} <= names and not names & {"rho", "phase", "eta_s", "log10_eta_s", "eta_n"}, names

@@ -21,6 +21,7 @@ from fdmm.config.errors import closest, problem, problems
 from fdmm.config.values import (Duration, Integer, MaterialName, Number, Section, choice, context, expression,
                                 is_number, is_si, law, number_or_expression, number_pair, string_list)
 from fdmm.config.units import LENGTH_UNITS, TIME_UNITS, UNIT_SYSTEMS, VELOCITY_UNITS
+from fdmm.fields import WRITABLE
 from fdmm.grid import Grid
 from fdmm.laws import Constant, ThermalExpansion
 
@@ -454,12 +455,16 @@ class TimeConfig(Section):
         return self
 
 
+OutputField = choice("output field", tuple(WRITABLE))
+
+
 class OutputConfig(Section):
     """``[output]``: what to write and how often (``every`` steps; ``checkpoint_every = 0``: never)."""
 
     every: Integer = Field(10, ge=1, description="Write output every this many steps.")
-    fields: Annotated[tuple[str, ...], BeforeValidator(string_list)] = Field(
-        DEFAULT_OUTPUT_FIELDS, description="Fields to write.")
+    fields: Annotated[tuple[OutputField, ...], BeforeValidator(string_list)] = Field(
+        DEFAULT_OUTPUT_FIELDS, description="Grid fields written to the ParaView files (vx or vy: the velocity "
+                                           "vector; T and k in thermal models only).")
     png: bool = Field(True, description="Write PNG images.")
     paraview: bool = Field(True, description="Write ParaView files.")
     checkpoint_every: Integer = Field(0, ge=0, description="Checkpoint every this many steps (0: never).")
