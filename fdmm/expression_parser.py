@@ -11,12 +11,12 @@ public front.
 from __future__ import annotations
 
 import ast
-import difflib
 from dataclasses import dataclass
 from typing import Callable, Iterable, Mapping
 
 import numpy as np
 import scipy.special
+from fdmm.spelling import closest
 
 #: Longest accepted expression text, in characters.
 MAX_LENGTH: int = 2000
@@ -368,8 +368,8 @@ class _Builder:
         if hint:
             mean = f" (use {hint})" if hint.startswith(("the ", "'")) else f" (did you mean {hint!r}?)"
         else:
-            close = difflib.get_close_matches(name, allowed, n=1)
-            mean = f" (did you mean {close[0]!r}?)" if close else ""
+            close = closest(name, allowed)
+            mean = f" (did you mean {close!r}?)" if close else ""
         extra = f"allowed {label}: {', '.join(allowed)}"
         if label == "names":
             extra += f"; allowed functions: {', '.join(FUNCTIONS)}"

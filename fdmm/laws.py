@@ -44,7 +44,6 @@ Evaluation of a model's phases together is :class:`fdmm.materials.MaterialTable`
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import functools
 import math
 from dataclasses import dataclass
@@ -53,6 +52,7 @@ from typing import Annotated, Any, ClassVar, Iterable, Mapping
 import numpy as np
 from pydantic import BaseModel, BeforeValidator, ConfigDict, ValidationError, create_model
 from pydantic_core import PydanticCustomError
+from fdmm.spelling import closest
 
 #: The molar gas constant, J/(mol K).
 R_GAS: float = 8.314462618
@@ -427,8 +427,8 @@ PROPERTIES: dict[str, PropertySpec] = {
 
 
 def _suggest(word: str, allowed: Iterable[str]) -> str:
-    close = difflib.get_close_matches(word, list(allowed), n=1)
-    return f"did you mean {close[0]!r}? " if close else ""
+    close = closest(word, allowed)
+    return f"did you mean {close!r}? " if close else ""
 
 
 def _is_number(v: object) -> bool:

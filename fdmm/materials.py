@@ -8,18 +8,18 @@ phase: one boolean mask per phase present, no Python loop over markers
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 import numpy as np
 
 from fdmm.laws import PROPERTIES, PROPERTY_NAMES, Constant, Law, MaterialError, make_law
+from fdmm.spelling import closest
 
 
 def _suggest(word: str, allowed: Iterable[str]) -> str:
-    close = difflib.get_close_matches(word, list(allowed), n=1)
-    return f"did you mean {close[0]!r}? " if close else ""
+    close = closest(word, allowed)
+    return f"did you mean {close!r}? " if close else ""
 
 
 # ---------------------------------------------------------------------------

@@ -27,6 +27,7 @@ from typing import Any, Mapping
 
 from fdmm.interpolators.base import Interpolator
 from fdmm.interpolators.errors import InterpolatorError
+from fdmm.spelling import suggestion
 
 #: Entry-point group searched for third-party schemes.
 ENTRY_POINT_GROUP = "fdmm.interpolators"
@@ -249,11 +250,9 @@ def parameter_problems(name: str, params: Mapping[str, Any] | None = None) -> li
         names the bad value and the allowed ones (with the nearest spelling where there is
         one). Empty when ``name`` and ``params`` are valid.
     """
-    import difflib
 
     _load()
     if name not in _registry:
-        close = difflib.get_close_matches(str(name), _ordered(), n=1, cutoff=0.6)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        return [("name", f"unknown interpolator {name!r}{hint} (available: {', '.join(_ordered())})")]
+        return [("name", f"unknown interpolator {name!r}{suggestion(name, _ordered())} "
+                         f"(available: {', '.join(_ordered())})")]
     return _registry[name].Parameters.problems(params, name)

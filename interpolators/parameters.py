@@ -15,7 +15,6 @@ frozen dataclass; nothing else is needed.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import functools
 import types
 import typing
@@ -25,6 +24,7 @@ import numpy as np
 import pydantic
 
 from fdmm.interpolators.errors import ParameterError
+from fdmm.spelling import suggestion
 
 #: What a value of a scalar annotation must be, by pydantic error type.
 _EXPECTED = {
@@ -129,9 +129,7 @@ def check_fields(cls: type, values: Mapping[str, Any]) -> tuple[dict[str, Any], 
 
 def _unknown_message(key: str, allowed: list[str], scheme: str) -> str:
     who = f" for interpolator {scheme!r}" if scheme else ""
-    close = difflib.get_close_matches(str(key), allowed, n=1, cutoff=0.6)
-    hint = f"; did you mean {close[0]!r}?" if close else ""
-    return f"unknown parameter {key!r}{who}{hint} (allowed: {', '.join(allowed)})"
+    return f"unknown parameter {key!r}{who}{suggestion(key, allowed)} (allowed: {', '.join(allowed)})"
 
 
 @dataclasses.dataclass(frozen=True)

@@ -8,14 +8,14 @@ schema report problems below their own key (or several at once) with
 
 from __future__ import annotations
 
-import difflib
 import json
-from typing import Any, Iterable, Sequence
+from typing import Any, Sequence
 
 from pydantic import BaseModel, ValidationError
 from pydantic_core import PydanticCustomError
 
 from fdmm.config.paths import Step, input_fields, join, walk
+from fdmm.spelling import suggestion
 
 #: The pydantic error type of :func:`problems`.
 PROBLEMS = "fdmm_problems"
@@ -48,18 +48,6 @@ class ConfigError(ValueError):
         else:
             msg = f"{where} has {len(self.errors)} errors:\n" + "\n".join(f"  - {e}" for e in self.errors)
         super().__init__(msg)
-
-
-def suggestion(word: str, allowed: Iterable[str]) -> str:
-    """``"; did you mean 'x'?"`` for the nearest of ``allowed`` (difflib, cutoff 0.6), or ``""``."""
-    close = difflib.get_close_matches(str(word), list(allowed), n=1, cutoff=0.6)
-    return f"; did you mean {close[0]!r}?" if close else ""
-
-
-def closest(word: str, allowed: Iterable[str]) -> str | None:
-    """The nearest of ``allowed`` to ``word`` (difflib, cutoff 0.6), or ``None``."""
-    close = difflib.get_close_matches(str(word), list(allowed), n=1, cutoff=0.6)
-    return close[0] if close else None
 
 
 def describe(v: object) -> str:

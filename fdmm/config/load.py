@@ -11,8 +11,9 @@ from typing import Any, Mapping, Sequence
 
 from pydantic import ValidationError
 
-from fdmm.config.errors import ConfigError, describe, format_errors, suggestion
+from fdmm.config.errors import ConfigError, describe, format_errors
 from fdmm.config.model import ModelConfig, constant_problem
+from fdmm.spelling import suggestion
 
 
 def builtin_models() -> dict[str, Path]:

@@ -12,7 +12,7 @@ from typing import Annotated, Any, Mapping, Sequence
 from pydantic import BeforeValidator, Field, PrivateAttr, model_validator
 
 from fdmm.boundary import TemperatureBCs, VelocityBCs
-from fdmm.config.errors import describe, problem, problems, suggestion
+from fdmm.config.errors import describe, problem, problems
 from fdmm.config.values import Section, is_number
 from fdmm.config.layout import ShapeEntry
 from fdmm.config.rayleigh import rayleigh_reference
@@ -22,6 +22,7 @@ from fdmm.config.sections import (DomainConfig, InitialTemperatureConfig, Interp
 from fdmm.config.sides import BoundaryConfig
 from fdmm.expressions import BUILTIN_CONSTANTS, FUNCTIONS, Expression
 from fdmm.grid import Grid
+from fdmm.spelling import suggestion
 
 #: Names a constant may not take: the variables, the built-in constants and the functions of expressions.
 RESERVED_NAMES: tuple[str, ...] = ("x", "y", "t", *BUILTIN_CONSTANTS, *FUNCTIONS)

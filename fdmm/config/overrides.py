@@ -16,10 +16,11 @@ import typing
 from collections import abc
 from typing import Any, Iterable, Mapping
 
-from fdmm.config.errors import ConfigError, describe, suggestion
+from fdmm.config.errors import ConfigError, describe
 from fdmm.config.values import LawDoc
 from fdmm.config.paths import input_fields, is_model, is_table, union_models, unwrap
 from fdmm.laws import LAWS, PROPERTIES
+from fdmm.spelling import suggestion
 
 
 class _OverrideError(Exception):

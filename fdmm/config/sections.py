@@ -17,13 +17,14 @@ from typing import Annotated, Any, ClassVar, Mapping
 
 from pydantic import AfterValidator, BeforeValidator, Field, ValidationInfo, field_validator, model_validator
 
-from fdmm.config.errors import closest, problem, problems
+from fdmm.config.errors import problem, problems
 from fdmm.config.values import (Duration, Integer, MaterialName, Number, Section, choice, context, expression,
                                 is_number, is_si, law, number_or_expression, number_pair, string_list)
 from fdmm.config.units import LENGTH_UNITS, TIME_UNITS, UNIT_SYSTEMS, VELOCITY_UNITS
 from fdmm.fields import WRITABLE
 from fdmm.grid import Grid
 from fdmm.laws import Constant, ThermalExpansion
+from fdmm.spelling import closest
 
 #: What happens to markers that leave the domain.
 OUTSIDE_POLICIES: tuple[str, ...] = ("remove", "clamp")

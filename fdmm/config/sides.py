@@ -13,9 +13,10 @@ from pydantic import Field, ValidationInfo, create_model, field_validator, model
 
 from fdmm.boundary import (KINDS, SIDES, SideBC, TemperatureBC, TemperatureBCs, VelocityBCs, accepted_names,
                            normalise_kind)
-from fdmm.config.errors import describe, problem, suggestion
+from fdmm.config.errors import describe, problem
 from fdmm.config.values import Section, is_number, is_si, number_or_expression
 from fdmm.expressions import Expression
+from fdmm.spelling import suggestion
 
 _XYT = ("x", "y", "t")
 Velocity = number_or_expression(_XYT, "m/s")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import re
 
-from fdmm.config.errors import suggestion
+from fdmm.spelling import suggestion
 
 #: Seconds in a Julian year (365.25 days).
 YEAR: float = 365.25 * 86400.0

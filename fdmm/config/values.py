@@ -16,11 +16,12 @@ from typing import Annotated, Any, Callable, Mapping, Sequence
 
 from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, ValidationInfo
 
-from fdmm.config.errors import describe, problem, problems, suggestion
+from fdmm.config.errors import describe, problem, problems
 from fdmm.config.paths import input_names
 from fdmm.config.units import parse_time
 from fdmm.expressions import Expression, ExpressionError
 from fdmm.laws import PROPERTIES, Constant, Law, MaterialError, make_law
+from fdmm.spelling import suggestion
 
 
 def context(info: ValidationInfo | None) -> Mapping[str, Any]:
