@@ -137,8 +137,10 @@ class Model:
             self.energy = EnergySolver(self.grid, config.temperature_bcs(0.0), backend=config.solver.backend)
             self.heating_terms = self._heating_terms()
             self.nusselt_k_ref = self._nusselt_k_ref()
-        #: Optional centre fields the heating terms need (:func:`fdmm.fields.interpolated_fields`).
-        self.heating_fields = interpolated_fields(r for t in self.heating_terms for r in t.requires)
+        #: Every input the heating terms declare, and the optional centre fields that takes
+        #: (:func:`fdmm.fields.interpolated_fields`).
+        self.heating_requires = frozenset(r for t in self.heating_terms for r in t.requires)
+        self.heating_fields = interpolated_fields(self.heating_requires)
 
     def refill_markers(self, min_per_cell: int | None = None):
         """Apply population control once, outside a step (a restart on another grid).
@@ -294,9 +296,8 @@ class Model:
         """
         from fdmm.heating import total_heating
 
-        requires = {r for t in self.heating_terms for r in t.requires}
-        inputs = {"stokes": sol, **fields.heating_inputs(requires)}
-        if "P" in requires:
+        inputs = {"stokes": sol, **fields.heating_inputs(self.heating_requires)}
+        if "P" in self.heating_requires:
             inputs["P"] = self._total_pressure(fields, sol)
         H = total_heating(self.heating_terms, inputs, self.grid) if self.heating_terms else 0.0
         heating = float(np.sum(np.broadcast_to(H, self.grid.shape("centres"))) * self.grid.dx * self.grid.dy)
