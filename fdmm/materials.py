@@ -238,3 +238,27 @@ class MaterialTable:
             rel = "positive" if spec.strictly_positive else "non-negative"
             raise MaterialError(f"material {mat.name!r} (phase {i}), {prop} law {law.law!r}: value {v[k]!r}{at} "
                                 f"is not a finite {rel} {prop} ({int((~ok).sum())} markers)")
+
+
+def limit_viscosity(eta: np.ndarray, eta_min: float | None, eta_max: float | None) -> tuple[np.ndarray, int, int]:
+    """Apply the viscosity cut-offs to per-marker viscosities.
+
+    Parameters
+    ----------
+    eta : ndarray
+        Viscosities of the markers (not modified).
+    eta_min, eta_max : float or None
+        The cut-offs (``physics.eta_min`` / ``physics.eta_max``); ``None``: none on that side.
+
+    Returns
+    -------
+    eta : ndarray
+        ``eta`` clipped to ``[eta_min, eta_max]`` (the same array when no cut-off is given).
+    below, above : int
+        How many markers were raised to ``eta_min`` and lowered to ``eta_max``.
+    """
+    if eta_min is None and eta_max is None:
+        return eta, 0, 0
+    below = int(np.count_nonzero(eta < eta_min)) if eta_min is not None else 0
+    above = int(np.count_nonzero(eta > eta_max)) if eta_max is not None else 0
+    return np.clip(eta, eta_min, eta_max), below, above

@@ -231,6 +231,7 @@ class Runner:
         save_checkpoint(path, self.model, self.rows,
                         {k: [list(e) for e in v.entries] for k, v in self.pvd.items()})
         self.model.reset_solver_analysis()
+        self._last_checkpoint_step = self.model.step
         return path
 
     # ------------------------------------------------------------------ loop
@@ -278,7 +279,10 @@ class Runner:
         self._write_diagnostics()
         with _Interrupt() as stop:  # also over the final writes: a signal then still ends in a checkpoint
             while (total is None or m.step < total) and (end_time is None or m.time < end_time * (1 - 1e-12)):
-                row = self._step(end_time)
+                try:
+                    row = self._step(end_time)
+                except RuntimeError as exc:  # a failed solve; the model still holds the state before the step
+                    raise self._failed_step(exc) from exc
                 if self.steady is not None:
                     steady = self.steady.update(row)
                     row["steady_change"] = self.steady.change
@@ -306,6 +310,26 @@ class Runner:
             bar.close()
         reason = self._stop_reason(interrupted, steady, total, steps, end_time, stop.signal)
         return RunSummary(self.out, m.step, m.time, interrupted, self.rows, last_ck, steady, reason, stop.signal)
+
+    def _failed_step(self, exc: RuntimeError) -> RuntimeError:
+        """The error of a step whose solve failed, after checkpointing the state before it.
+
+        A failure inside :meth:`Model.advance` leaves the markers, the time and the random state as
+        they were at the step's start, so that state is written (unless it is the run's first step,
+        or the last checkpoint already holds it) and the message says where, for a restart with
+        changed settings (``--restart CHECKPOINT --set ...``).
+        """
+        step = self.model.step
+        if step == 0 or getattr(self, "_last_checkpoint_step", None) == step:
+            said = f"{exc} (step {step + 1})"
+        else:
+            path = self.checkpoint()
+            said = (f"{exc} (step {step + 1}; the state before it is in {path}: "
+                    f"fdmm run --restart {path} --set ... continues from it)")
+        try:
+            return type(exc)(said)
+        except TypeError:  # an error type with another signature
+            return RuntimeError(said)
 
     def _step(self, end_time: float | None) -> dict:
         """One step with the outputs due at its start; its diagnostics row (with ``t_output``)."""

@@ -38,7 +38,7 @@ from fdmm.config import ModelConfig, initial_temperature, layout_phase
 from fdmm.config.evaluated import check_layout_predicates, check_temperature_boundary, check_velocity_boundary
 from fdmm.fields import OPTIONAL_SOURCES, GridFields, interpolated_fields
 from fdmm.markers import Markers
-from fdmm.materials import MaterialTable
+from fdmm.materials import MaterialTable, limit_viscosity
 from fdmm.population import control_population
 from fdmm.stokes import StokesSolution, StokesSolver
 
@@ -48,7 +48,7 @@ DIAGNOSTIC_COLUMNS = [
     "t_properties", "t_to_grid", "t_solve", "t_energy", "t_to_markers", "t_advect", "t_population", "t_output",
     "repeats", "T_mean", "T_max_change", "heat_content", "nu_top", "nu_bottom",
     "dt_courant", "heating", "heat_flow_left", "heat_flow_right", "heat_flow_bottom", "heat_flow_top",
-    "heat_content_start", "subgrid_max_change", "steady_change",
+    "heat_content_start", "subgrid_max_change", "steady_change", "eta_cut_min", "eta_cut_max",
 ]
 #: Most repeats of a step's energy solve with a proportionally smaller ``dt``.
 MAX_REPEATS = 20
@@ -127,7 +127,10 @@ class Model:
                 markers.add_field("T", values=initial_temperature(config, markers.x, markers.y, phase))
         self.markers = markers
         self.markers.sort(self.grid)
-        self.stokes = StokesSolver(self.grid, config.velocity_bcs(0.0), backend=config.solver.backend)
+        self.stokes = StokesSolver(self.grid, config.velocity_bcs(0.0), backend=config.solver.backend,
+                                   tolerance=config.solver.tolerance)
+        #: Markers raised to ``physics.eta_min`` and lowered to ``physics.eta_max`` by the last evaluation.
+        self.viscosity_cut = [0, 0]
         self.advector = MarkerAdvector(self.grid, "rk4")
         self.energy = None
         self.heating_terms: list = []
@@ -218,7 +221,10 @@ class Model:
         if self.thermal:
             props += ["conductivity", "heat_capacity", "radiogenic_heat", "expansivity"]
         T = self.markers.fields.get("T")
-        return self.materials.evaluate(self.markers.fields["phase"], T, None, properties=props)
+        out = self.materials.evaluate(self.markers.fields["phase"], T, None, properties=props)
+        ph = self.config.physics
+        out["viscosity"], *self.viscosity_cut = limit_viscosity(out["viscosity"], ph.eta_min, ph.eta_max)
+        return out
 
     def grid_fields(self, props: dict[str, np.ndarray]) -> GridFields:
         """Interpolate marker properties to the grid points that need them (the marker -> grid stage).
@@ -414,4 +420,7 @@ class Model:
             "stokes_residual": sol.residual, "t_properties": c1 - c0, "t_to_grid": c2 - c1, "t_solve": c3 - c2,
             "t_energy": c4 - c3, "t_to_markers": c5 - c4, "t_advect": c6 - c5, "t_population": c7 - c6,
         })
+        ph = self.config.physics
+        if ph.eta_min is not None or ph.eta_max is not None:  # the columns stay empty without cut-offs
+            row["eta_cut_min"], row["eta_cut_max"] = self.viscosity_cut
         return StepResult(row, sol, fields)

@@ -31,6 +31,7 @@ constraint; with ``pressure=("cell", ix, iy, value)`` that cell keeps ``value``.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -40,6 +41,7 @@ import scipy.sparse as sp
 from fdmm import linalg
 from fdmm.boundary import SIDES, VelocityBCs
 from fdmm.grid import Grid, as_field
+from fdmm.stokes_accuracy import Refined, missed_tolerance, refine, viscosity_contrast
 from fdmm.stokes_sparse import Numbering, Pattern, Triplets
 
 
@@ -48,7 +50,13 @@ class StokesInputError(ValueError):
 
 
 class StokesSolveError(RuntimeError):
-    """Raised when the linear solve fails or returns an unusable result; says why."""
+    """Raised when the linear solve fails or returns an unusable result; says why.
+
+    A solve that misses its tolerance also carries ``estimate``, the estimated relative
+    error of its velocities.
+    """
+
+    estimate: float | None = None
 
 
 # ------------------------------------------------------------------ validation
@@ -94,6 +102,14 @@ class StokesSystem:
     pressure: Any
     flux_imbalance: float = 0.0
     entry_rows: np.ndarray | None = None  # row of every stored entry (cached with the pattern)
+
+    @property
+    def velocity_mask(self) -> np.ndarray:
+        """Boolean mask of the velocity unknowns (vx and vy) among all unknowns."""
+        mask = np.zeros(self.matrix.shape[0], dtype=bool)
+        for ids in (self.numbering.vx, self.numbering.vy):
+            mask[ids[ids >= 0]] = True
+        return mask
 
     def equilibrated(self) -> tuple[sp.csr_matrix, np.ndarray]:
         """Symmetric diagonal scaling ``S A S`` that the direct solver factorises.
@@ -418,13 +434,20 @@ class StokesSolver:
         Scaled relative residual above which up to three further steps of iterative
         refinement are taken (while they still halve it). The backend raises (as
         :class:`StokesSolveError`) when its backward error stays above rounding level.
+    tolerance : float
+        Largest estimated relative error of the velocities (``max|dv| / max|v|``, from the
+        last refinement correction) a solve may leave; a solve that misses it raises
+        :class:`StokesSolveError` with the viscosity contrast and the remedies.
     """
 
     def __init__(self, grid: Grid, bcs: VelocityBCs | None = None, pressure="mean", backend: str = "auto",
-                 residual_tol: float = 1e-10):
+                 residual_tol: float = 1e-10, tolerance: float = 1e-5):
         self.assembler = StokesAssembler(grid, bcs, pressure)
         self.grid = grid
         self.residual_tol = float(residual_tol)
+        if not (np.isfinite(tolerance) and tolerance > 0):
+            raise StokesInputError(f"tolerance must be a finite number > 0, got {tolerance!r}")
+        self.tolerance = float(tolerance)
         self.linear = linalg.make_solver(backend, symmetric=True)
         self._factored_pattern = None
 
@@ -433,9 +456,11 @@ class StokesSolver:
 
         A time loop calls this at every checkpoint so that a restarted run, which
         necessarily starts with a fresh analysis, factorises exactly as the
-        uninterrupted run does.
+        uninterrupted run does. Stricter pivoting taken up after a missed tolerance is
+        given up here too, for the same reason.
         """
         self._factored_pattern = None
+        self.linear.relax()
 
     def set_bcs(self, bcs: VelocityBCs) -> None:
         """Replace the boundary conditions (e.g. time-dependent prescribed velocities).
@@ -458,61 +483,83 @@ class StokesSolver:
         StokesInputError
             For invalid fields (names the field and what is allowed).
         StokesSolveError
-            For a singular matrix, a non-finite result or a solve whose backward error stays
-            above rounding level after refinement.
+            For a singular matrix, a non-finite result, a solve whose backward error stays
+            above rounding level after refinement, or one whose estimated velocity error
+            exceeds :attr:`tolerance`.
         """
         t0 = time.perf_counter()
         system = self.assembler.assemble(eta_s, eta_n, rho_vx, rho_vy, gravity, fx, fy)
         t1 = time.perf_counter()
         A, b = system.matrix, system.rhs
         As, sc = system.equilibrated()
-        try:
-            if self._factored_pattern is self.assembler._pattern:
-                self.linear.refactorize(As)
-            else:
-                self.linear.factorize(As)
-                self._factored_pattern = self.assembler._pattern
-            x = sc * self.linear.solve(sc * b)
-        except linalg.SolverError as exc:
-            raise StokesSolveError(f"Stokes solve failed ({self.linear.name}): {exc}") from exc
-        bnorm = np.linalg.norm(b)
-        res_vec = A @ x - b
-        residual = float(np.linalg.norm(res_vec) / bnorm) if bnorm > 0 else float(np.linalg.norm(res_vec))
-        # The backend already refined until its backward error is at rounding level (and raised
-        # SolverError otherwise). Refine a little more while the scaled residual is above the
-        # target and still improving: a residual floor of eps |A||x|/|b| is legitimate for stiff
-        # buoyancy problems (docs/solvers.md), so it is reported, not treated as a failure.
-        # Measured on falling-block-1e27 at 201 x 201: the backend stops at a componentwise backward
-        # error of 2e-13 with ||Ax-b||/||b|| = 2.3e-8; one step here brings it to 2.3e-10. Each step is
-        # one plain application of the factorisation (judged right here by the halving test), not a
-        # second checked and refined solve: one backend solve and residual per step instead of two.
-        refinements = 0
-        while residual > self.residual_tol and refinements < 3:
-            try:
-                dx = self.linear.apply_inverse(sc * res_vec)
-            except linalg.SolverError as exc:
-                raise StokesSolveError(f"Stokes solve failed ({self.linear.name}): {exc}") from exc
-            if not np.all(np.isfinite(dx)):
-                break
-            x_new = x - sc * dx
-            r_new = A @ x_new - b
-            res_new = float(np.linalg.norm(r_new) / bnorm) if bnorm > 0 else float(np.linalg.norm(r_new))
-            if not res_new < 0.5 * residual:
-                break
-            x, res_vec, residual = x_new, r_new, res_new
-            refinements += 1
+        # The backend's accuracy warning judges the equilibrated system; what decides here is the
+        # estimate of the velocities' error on the system itself (fdmm.stokes_accuracy).
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", linalg.SolverAccuracyWarning)
+            x = self._backend_solve(As, sc * b, eta_s, eta_n) * sc
+            done = self._refine(system, sc, x)
+            if done.estimate is not None and not done.estimate <= self.tolerance and self._retry_stricter():
+                try:
+                    again = self._refine(system, sc, sc * self.linear.solve(sc * b))
+                except (linalg.SolverError, StokesSolveError):
+                    again = None  # the stricter factorisation failed: the first solve's numbers stand
+                if again is not None and again.estimate is not None and again.estimate < done.estimate:
+                    done = again
+        x, residual, refinements, estimate = done
         if not (np.isfinite(residual) and np.all(np.isfinite(x))):
             raise StokesSolveError("Stokes solve produced non-finite values (NaN or inf)")
+        if estimate is not None and not estimate <= self.tolerance:
+            error = StokesSolveError(missed_tolerance(self.linear.name, done, self.tolerance, eta_s, eta_n))
+            error.estimate = estimate
+            raise error
         t2 = time.perf_counter()
         vx, vy, p = system.unpack(x)
         timings = {"assemble_s": t1 - t0, "solve_s": t2 - t1}
         timings.update({f"backend_{k}": v for k, v in getattr(self.linear, "timings", {}).items()})
         info = {"backend": self.linear.name, "kcont": system.kcont, "unknowns": int(A.shape[0]),
                 "backward_error": getattr(self.linear, "info", {}).get("backward_error"),
-                "nnz": int(A.nnz), "refinements": refinements,
+                "nnz": int(A.nnz), "refinements": refinements, "error_estimate": estimate,
                 "flux_imbalance": system.flux_imbalance}
         return StokesSolution(self.grid, vx, vy, p, residual, timings, info)
 
+
+    def _backend_solve(self, As: sp.csr_matrix, b: np.ndarray, eta_s, eta_n) -> np.ndarray:
+        """Factorise (reusing the analysis when the pattern is unchanged) and solve the equilibrated system.
+
+        A solve the backend refuses (its backward error stays far above rounding level) is tried once
+        more with the backend's stricter pivoting; if that fails too, the error names the viscosity
+        contrast on the grid.
+        """
+        try:
+            if self._factored_pattern is self.assembler._pattern:
+                self.linear.refactorize(As)
+            else:
+                self.linear.factorize(As)
+                self._factored_pattern = self.assembler._pattern
+            return self.linear.solve(b)
+        except linalg.SolverError as exc:
+            first = exc
+        try:
+            if self.linear.stricter():
+                return self.linear.solve(b)
+        except linalg.SolverError:
+            pass
+        raise StokesSolveError(f"Stokes solve failed ({self.linear.name}): {first}. "
+                               f"{viscosity_contrast(eta_s, eta_n)}") from first
+
+    def _refine(self, system: StokesSystem, sc: np.ndarray, x: np.ndarray) -> Refined:
+        """:func:`fdmm.stokes_accuracy.refine` with the backend's failures as :class:`StokesSolveError`."""
+        try:
+            return refine(self.linear, system, sc, x, self.residual_tol)
+        except linalg.SolverError as exc:
+            raise StokesSolveError(f"Stokes solve failed ({self.linear.name}): {exc}") from exc
+
+    def _retry_stricter(self) -> bool:
+        """Refactorise with the backend's stricter pivoting (kept until :meth:`reset_analysis`); True if done."""
+        try:
+            return self.linear.stricter()
+        except linalg.SolverError as exc:
+            raise StokesSolveError(f"Stokes solve failed ({self.linear.name}): {exc}") from exc
 
 def solve_stokes(grid: Grid, eta_s, eta_n, rho_vx=0.0, rho_vy=0.0, gravity=(0.0, -1.0), bcs: VelocityBCs | None = None,
                  pressure="mean", backend: str = "auto", fx=None, fy=None) -> StokesSolution:

@@ -212,6 +212,19 @@ class PhysicsConfig(Section):
         "pressure", description="Adiabatic term with the dynamic pressure or hydrostatic (-rho g.v).")
     rayleigh: float | None = Field(None, gt=0.0, description="Rayleigh number (nondimensional models; sets "
                                                              "gravity).")
+    eta_min: float | None = Field(None, gt=0.0, allow_inf_nan=False, description=(
+        "Viscosity cut-off (Pa s in SI): markers' viscosities below it are raised to it before they reach "
+        "the grid; the diagnostics count them (eta_cut_min)."))
+    eta_max: float | None = Field(None, gt=0.0, allow_inf_nan=False, description=(
+        "Viscosity cut-off (Pa s in SI): markers' viscosities above it are lowered to it before they reach "
+        "the grid; the diagnostics count them (eta_cut_max)."))
+
+    @model_validator(mode="after")
+    def _cutoffs(self) -> "PhysicsConfig":
+        if self.eta_min is not None and self.eta_max is not None and not self.eta_min < self.eta_max:
+            raise problem(f"must be greater than physics.eta_min = {self.eta_min:g}, got {self.eta_max:g}",
+                          "eta_max")
+        return self
 
     @model_validator(mode="after")
     def _rayleigh(self, info: ValidationInfo) -> "PhysicsConfig":
@@ -491,9 +504,13 @@ Backend = choice("solver backend", _backends)
 
 
 class SolverConfig(Section):
-    """``[solver]``: the direct-solver backend (``"auto"`` or a name of :mod:`fdmm.linalg`)."""
+    """``[solver]``: the direct-solver backend (``"auto"`` or a name of :mod:`fdmm.linalg`) and the
+    accuracy a Stokes solve must reach."""
 
     backend: Backend = Field("auto", description="Direct-solver backend.")
+    tolerance: float = Field(1e-5, gt=0.0, lt=1.0, allow_inf_nan=False, description=(
+        "Largest estimated relative error of a Stokes solve's velocities; a solve that misses it stops the "
+        "run (docs/solvers.md, 'Viscosity contrast')."))
 
 
 TemperatureExpression = expression(("x", "y"), numbers=True)

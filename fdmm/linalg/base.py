@@ -439,6 +439,21 @@ class DirectSolver:
         self.counts["solve"] += 1
         return self._solve(b)
 
+    def stricter(self) -> bool:
+        """Refactorise the current matrix with stricter pivoting, for a retry; False when there is none.
+
+        For callers that judge a solve's accuracy themselves (the Stokes solver's estimate of its
+        velocities' error). The stricter settings stay for later factorisations until
+        :meth:`relax`. Backends without such a setting return False.
+        """
+        if self._A is None:
+            return False
+        return self._stricter()
+
+    def relax(self) -> None:
+        """Return to the constructor's pivoting settings from the next factorisation on (see :meth:`stricter`)."""
+        self._relax()
+
     def _wants_refinement(self, res: float, bwe: float) -> bool:
         if bwe > self.refine_tol:
             return True
@@ -519,6 +534,12 @@ class DirectSolver:
     def _recover(self, residual: float) -> bool:
         """Try a more careful factorisation after an inaccurate solve; True if done."""
         return False
+
+    def _stricter(self) -> bool:
+        return False
+
+    def _relax(self) -> None:
+        pass
 
 
 # --------------------------------------------------------------------------

@@ -124,6 +124,7 @@ class PardisoSolver(DirectSolver):
         ip[7] = refinement_steps
         if pivot_perturbation is not None:
             ip[9] = pivot_perturbation
+        self._perturbation = int(ip[9])  # restored by relax()
         if matching is None or matching:
             ip[10] = 1  # scaling
             ip[12] = 1  # (symmetric) weighted matching
@@ -323,6 +324,21 @@ class PardisoSolver(DirectSolver):
         self.timings["prepare"] += t["prepare"]
         self.counts["reanalyse"] = self.counts.get("reanalyse", 0) + 1
         return True
+
+    def _stricter(self) -> bool:
+        # Perturbed pivots are what a stricter setting can help: a smaller perturbation, 1e-8
+        # and then 1e-13 times the norm. Measured on the falling block at 51 x 51 nodes and a
+        # 1e9 viscosity contrast: 3 pivots perturbed at 1e-6 and a velocity error of 5e-2;
+        # none perturbed at 1e-8 and 3e-7, as SuperLU gives (docs/solvers.md).
+        ip = self._iparm
+        if not self.info.get("perturbed_pivots") or not 0 < int(ip[9]) < 13:
+            return False
+        ip[9] = 8 if ip[9] < 8 else 13
+        self._numeric()
+        return True
+
+    def _relax(self) -> None:
+        self._iparm[9] = self._perturbation
 
     def _residual_hint(self) -> str:
         p = self.info.get("perturbed_pivots", 0)

@@ -3,6 +3,18 @@
 from reliability import Case, run_args
 
 CASES = [
+    Case("contrast-beyond-precision", "a block of viscosity 1e36 Pa s in a 1e21 Pa s mantle (contrast 1e15), no cut-off, 31 x 31 nodes",
+         run_args("falling-block", "materials.block.viscosity=1e36", "domain.nx=31", "domain.ny=31"), 1,
+         ["Stokes solve missed its tolerance", "contrast 1e+15", "physics.eta_min / physics.eta_max"]),
+    Case("contrast-cut-off", "the same block with the cut-off `physics.eta_max = 1e27`",
+         run_args("falling-block", "materials.block.viscosity=1e36", "physics.eta_max=1e27", "domain.nx=31",
+                  "domain.ny=31"), 0,
+         ["finished at step 1"]),
+    Case("cut-offs-crossed", "`physics.eta_min = 1e24` above `physics.eta_max = 1e20`",
+         run_args("falling-block", "physics.eta_min=1e24", "physics.eta_max=1e20"), 2,
+         ["physics.eta_max: must be greater than physics.eta_min = 1e+24"]),
+    Case("tolerance-zero", "`solver.tolerance = 0`", run_args("falling-block", "solver.tolerance=0"), 2,
+         ["solver.tolerance: must be > 0, got 0.0"]),
     Case("at-rest", "a model at rest (block density equal to the mantle's): its round-off velocities are not "
          "motion; the step is the time left to the end time (or `time.max_dt`, or a cell's diffusion time)",
          run_args("falling-block", "materials.block.density=3200"), 0, ["finished at step 1, t = 20 Myr"]),

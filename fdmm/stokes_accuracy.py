@@ -1,0 +1,121 @@
+"""How a Stokes solve is judged: refinement on the system itself, the velocities' error estimate, messages.
+
+The backend solves the equilibrated system and refines it until its backward error is at
+rounding level. That is not enough at large viscosity contrasts: on the falling block (51 x 51
+nodes) a 1e15 contrast gave a componentwise backward error of 2e-13 and velocities wrong by a
+factor of 3. The residual ``||Ax - b|| / ||b||`` is no judge either: a stiff buoyancy problem
+has a legitimate floor of ``eps |A||x| / |b|`` (docs/solvers.md, 'Accuracy').
+
+What decides is the size of the correction a refinement step computes from the residual,
+``max|dv| / max|v|`` over the velocity unknowns: an estimate of the relative error of the
+velocities. Against velocities refined with extended-precision residuals it was within a
+factor of 3 of the error at every contrast and grid where such a reference exists
+(1e6 to 1e9 at 51 to 201 nodes; ``benchmarks/viscosity_contrast.py``, docs/solvers.md,
+'Viscosity contrast').
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from fdmm import linalg
+
+#: Most refinement steps taken here (while each still halves the residual).
+MAX_STEPS = 3
+
+
+class Refined(NamedTuple):
+    """The result of :func:`refine`."""
+
+    x: np.ndarray
+    residual: float
+    """``||A x - b|| / ||b||`` of the system as assembled."""
+    refinements: int
+    estimate: float | None
+    """Estimated relative error of the velocities; None when no correction was needed."""
+
+
+def refine(linear: linalg.DirectSolver, system, sc: np.ndarray, x: np.ndarray, residual_tol: float) -> Refined:
+    """Refine ``x`` on the unscaled system and estimate the error of its velocities.
+
+    While the relative residual is above ``residual_tol`` and still halving, up to
+    :data:`MAX_STEPS` steps ``x -= A^-1 (A x - b)`` follow, each one plain application of the
+    factorisation ``linear`` holds (of the system equilibrated by ``sc``). Measured on
+    falling-block-1e27 at 201 x 201: the backend stops at a componentwise backward error of 2e-13
+    with ``||Ax-b||/||b|| = 2.3e-8``; one step here brings it to 2.3e-10.
+
+    Parameters
+    ----------
+    linear : DirectSolver
+        The backend, holding the factorisation of the equilibrated matrix.
+    system : fdmm.stokes.StokesSystem
+    sc : ndarray
+        The symmetric equilibration: the factorised matrix is ``diag(sc) A diag(sc)``.
+    x : ndarray
+        The solution to refine.
+    residual_tol : float
+        Relative residual at or below which nothing is done (and no estimate made).
+
+    Returns
+    -------
+    Refined
+        The estimate is the size of the last correction computed, ``max|dv| / max|v|``, whether
+        or not the step was kept (it then failed to halve the residual).
+
+    Raises
+    ------
+    fdmm.linalg.SolverError
+        From the backend.
+    """
+    A, b = system.matrix, system.rhs
+    bnorm = np.linalg.norm(b)
+    scale = bnorm if bnorm > 0 else 1.0
+    res_vec = A @ x - b
+    residual = float(np.linalg.norm(res_vec) / scale)
+    velocity = system.velocity_mask
+    refinements, estimate = 0, None
+    while residual > residual_tol and refinements < MAX_STEPS:
+        dx = sc * linear.apply_inverse(sc * res_vec)
+        if not np.all(np.isfinite(dx)):
+            estimate = float("inf")
+            break
+        estimate = _relative(dx[velocity], x[velocity])
+        x_new = x - dx
+        r_new = A @ x_new - b
+        res_new = float(np.linalg.norm(r_new) / scale)
+        if not res_new < 0.5 * residual:
+            break
+        x, res_vec, residual = x_new, r_new, res_new
+        refinements += 1
+    return Refined(x, residual, refinements, estimate)
+
+
+def _relative(dv: np.ndarray, v: np.ndarray) -> float:
+    """``max|dv| / max|v|``; 0 for no change, inf for a change of nothing."""
+    dvmax = float(np.max(np.abs(dv))) if dv.size else 0.0
+    vmax = float(np.max(np.abs(v))) if v.size else 0.0
+    if dvmax == 0.0:
+        return 0.0
+    return dvmax / vmax if vmax > 0 else float("inf")
+
+
+def viscosity_contrast(eta_s, eta_n) -> str:
+    """The viscosity range on the grid in words, with the remedies when it is large (1e6 or more)."""
+    eta = [np.asarray(e, dtype=float) for e in (eta_s, eta_n)]
+    lo, hi = min(float(e.min()) for e in eta), max(float(e.max()) for e in eta)
+    said = f"The viscosity on the grid spans {lo:.3g} to {hi:.3g} (contrast {hi / lo:.3g})"
+    if hi / lo < 1e6:
+        return said
+    return (f"{said}: at this contrast and resolution a direct solve in double precision does not reach "
+            "the tolerance (docs/solvers.md, 'Viscosity contrast'); limit the contrast with physics.eta_min / "
+            "physics.eta_max, raise solver.tolerance, or try another solver.backend")
+
+
+def missed_tolerance(backend: str, refined: Refined, tolerance: float, eta_s, eta_n) -> str:
+    """The message of a solve whose velocities miss ``tolerance``: the numbers, the likely cause, the remedies."""
+    return (f"Stokes solve missed its tolerance ({backend}): the estimated relative error of the "
+            f"velocities is {refined.estimate:.3g} > solver.tolerance = {tolerance:g} (relative residual "
+            f"{refined.residual:.3g} after {refined.refinements} refinement step(s)). "
+            f"{viscosity_contrast(eta_s, eta_n)}")
