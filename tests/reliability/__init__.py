@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
-AREAS = ("model_files", "command_line", "checkpoints", "numerics", "faults")
+AREAS = ("model_files", "command_line", "checkpoints", "numerics", "runs", "faults")
 """The modules of this folder, in the order of the page."""
 
 TITLES = {
@@ -31,7 +31,8 @@ TITLES = {
     "command_line": "Command line",
     "checkpoints": "Checkpoints and restarts",
     "numerics": "Numerics: extreme inputs and failed solves",
-    "faults": "Faults: disk, signals, a second run",
+    "runs": "Runs: a second run, another run's outputs, signals",
+    "faults": "Faults: a full disk, a killed write",
 }
 
 SMALL = ("--set", "domain.nx=11", "--set", "domain.ny=11", "--set", "markers.per_cell=4")
