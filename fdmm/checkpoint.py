@@ -2,8 +2,12 @@
 
 A checkpoint holds the effective model file (TOML text), the step and time, every
 marker array (positions, ids, fields) in storage order, the population-control
-random generator's state, the diagnostics rows so far and the ParaView collection
-entries. It is written atomically (temporary file, then rename). Restarting from
+random generator's state, the diagnostics rows so far, the ParaView collection
+entries and the last step's total
+pressure at the cell centres (array ``pressure``, which pressure-dependent material
+laws take at the next step). A checkpoint without ``pressure`` (written before it was
+kept) continues with the lithostatic pressure on its first step. It is written
+atomically (temporary file, then rename). Restarting from
 ``checkpoint_<N>.npz`` and running M steps gives the same marker positions and
 diagnostics, bit for bit, as running N + M steps in one go with the same backend
 (``tests/test_runner.py``).
@@ -41,6 +45,8 @@ class CheckpointState:
     rng_state: dict
     rows: list
     collections: dict
+    #: The last step's total pressure at the cell centres, or None (an older checkpoint).
+    pressure: np.ndarray | None = None
 
 
 def checkpoint_name(step: int) -> str:
@@ -63,6 +69,8 @@ def save_checkpoint(path: str | os.PathLike, model, rows: list, collections: dic
     arrays = {"x": m.x, "y": m.y, "ids": m.ids}
     for name, values in m.fields.items():
         arrays[f"field:{name}"] = values
+    if model.pressure is not None:
+        arrays["pressure"] = model.pressure
     meta = {
         "version": VERSION,
         "step": model.step,
@@ -89,6 +97,7 @@ def load_checkpoint(path: str | os.PathLike) -> CheckpointState:
             config_toml = str(data["config_toml"])
             fields = {k.split(":", 1)[1]: data[k] for k in data.files if k.startswith("field:")}
             markers = Markers(data["x"], data["y"], fields, ids=data["ids"])
+            pressure = np.array(data["pressure"], dtype=float) if "pressure" in data.files else None
     except (OSError, KeyError, ValueError) as exc:
         raise CheckpointError(f"cannot read checkpoint {str(p)!r}: {exc}") from exc
     if meta.get("version") != VERSION:
@@ -101,5 +110,7 @@ def load_checkpoint(path: str | os.PathLike) -> CheckpointState:
         raise CheckpointError(f"checkpoint {str(p)!r} is damaged: its model time is {t!r}, "
                               f"not a finite time >= 0")
     markers.next_id = int(meta["next_id"])
-    return CheckpointState(config_toml, step, float(t), markers,
-                           meta["rng_state"], meta["rows"], meta.get("collections", {}))
+    if pressure is not None and (pressure.ndim != 2 or not np.all(np.isfinite(pressure))):
+        raise CheckpointError(f"checkpoint {str(p)!r} is damaged: its pressure is not a finite 2-D array")
+    return CheckpointState(config_toml, step, float(t), markers, meta["rng_state"], meta["rows"],
+                           meta.get("collections", {}), pressure)

@@ -186,6 +186,8 @@ class Runner:
         model = Model(cfg, markers=state.markers, rng_state=state.rng_state)
         model.step, model.time = state.step, state.time
         regrid = cfg.domain != saved.domain
+        if state.pressure is not None and state.pressure.shape == model.grid.shape("centres") and not regrid:
+            model.pressure = state.pressure  # else the first step takes the lithostatic pressure
         report = model.refill_markers(refill_to) if regrid else None
         out = Path(out) if out is not None else Path(path).parent
         own = out.resolve() == Path(path).resolve().parent

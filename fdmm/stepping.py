@@ -40,6 +40,7 @@ from fdmm.fields import OPTIONAL_SOURCES, GridFields, interpolated_fields
 from fdmm.markers import Markers
 from fdmm.materials import MaterialTable
 from fdmm.population import control_population
+from fdmm.pressure import lithostatic_pressure, total_pressure
 from fdmm.stokes import StokesSolution, StokesSolver
 
 #: Columns of ``diagnostics.csv``, in order.
@@ -127,6 +128,11 @@ class Model:
                 markers.add_field("T", values=initial_temperature(config, markers.x, markers.y, phase))
         self.markers = markers
         self.markers.sort(self.grid)
+        #: The total pressure of the last step's Stokes solve at the cell centres (:mod:`fdmm.pressure`),
+        #: which pressure-dependent laws take at the next step; ``None`` before the first step (and after
+        #: a restart from a checkpoint without it): the lithostatic pressure is taken then.
+        self.pressure: np.ndarray | None = None
+        self.needs_pressure = self.materials.needs_pressure()
         self.stokes = StokesSolver(self.grid, config.velocity_bcs(0.0), backend=config.solver.backend)
         self.advector = MarkerAdvector(self.grid, "rk4")
         self.energy = None
@@ -218,7 +224,32 @@ class Model:
         if self.thermal:
             props += ["conductivity", "heat_capacity", "radiogenic_heat", "expansivity"]
         T = self.markers.fields.get("T")
-        return self.materials.evaluate(self.markers.fields["phase"], T, None, properties=props)
+        P = self.marker_pressure() if self.needs_pressure else None
+        return self.materials.evaluate(self.markers.fields["phase"], T, P, properties=props)
+
+    def marker_pressure(self) -> np.ndarray:
+        """The pressure the material laws take at the markers (Pa in SI models).
+
+        The total pressure of the previous step's Stokes solve (:attr:`pressure`, at the cell
+        centres), interpolated to the markers' present positions by the model's interpolator
+        (``to_markers``; ``mic``: bilinear from the centres, Gerya 2010); before the first
+        step, or after a restart from a checkpoint that holds no pressure, the lithostatic
+        pressure of the markers' density (:func:`fdmm.pressure.lithostatic_pressure`).
+        """
+        g, m = self.grid, self.markers
+        grid_p = self.pressure
+        if grid_p is None:
+            rho = self.materials.evaluate_property("density", m.fields["phase"], m.fields.get("T"))
+            grid_p = lithostatic_pressure(g, self.interpolator.to_grid(m, rho, g, "vy"),
+                                          self.config.physics.gravity[1])
+        return self.interpolator.to_markers(grid_p, g, "centres", m)
+
+    def pressures(self, fields: GridFields, sol: StokesSolution) -> tuple[np.ndarray, np.ndarray]:
+        """The total pressure (referenced to the top surface) and the lithostatic pressure of a solve.
+
+        See :func:`fdmm.pressure.total_pressure`; the dynamic pressure is their difference.
+        """
+        return total_pressure(self.grid, sol.p, fields.rho_vy, self.config.physics.gravity[1])
 
     def grid_fields(self, props: dict[str, np.ndarray]) -> GridFields:
         """Interpolate marker properties to the grid points that need them (the marker -> grid stage).
@@ -373,6 +404,7 @@ class Model:
             check_velocity_boundary(self.config, self.grid, self.time)
             self.stokes.set_bcs(self.config.velocity_bcs(self.time))
         sol = self.solve_stokes(fields)
+        self.pressure = self.pressures(fields, sol)[0]
         c3 = time.perf_counter()
         dt = self.time_step(sol, end_time, fields)
         row: dict[str, Any] = {"repeats": 0, "dt_courant": dt}
