@@ -3,7 +3,7 @@
 A checkpoint holds the effective model file (TOML text), the step and time, every
 marker array (positions, ids, fields) in storage order, the population-control
 random generator's state, the diagnostics rows so far, the ParaView collection
-entries and the last step's total
+entries (times in model time units, seconds in SI models) and the last step's total
 pressure at the cell centres (array ``pressure``, which pressure-dependent material
 laws take at the next step). A checkpoint without ``pressure`` (written before it was
 kept) continues with the lithostatic pressure on its first step. It is written
@@ -47,6 +47,9 @@ class CheckpointState:
     collections: dict
     #: The last step's total pressure at the cell centres, or None (an older checkpoint).
     pressure: np.ndarray | None = None
+    #: Seconds per time unit of the collections' entries; None: an older checkpoint, whose
+    #: entries are in the model's display time unit.
+    collection_time_scale: float | None = None
 
 
 def checkpoint_name(step: int) -> str:
@@ -79,6 +82,7 @@ def save_checkpoint(path: str | os.PathLike, model, rows: list, collections: dic
         "rng_state": model.rng.bit_generator.state,
         "rows": [{k: _plain(v) for k, v in r.items()} for r in rows],
         "collections": collections,
+        "collection_time_scale": 1.0,
     }
     with atomic_path(path, suffix=".npz") as tmp:
         with open(tmp, "wb") as fh:
@@ -112,5 +116,7 @@ def load_checkpoint(path: str | os.PathLike) -> CheckpointState:
     markers.next_id = int(meta["next_id"])
     if pressure is not None and (pressure.ndim != 2 or not np.all(np.isfinite(pressure))):
         raise CheckpointError(f"checkpoint {str(p)!r} is damaged: its pressure is not a finite 2-D array")
+    scale = meta.get("collection_time_scale")
     return CheckpointState(config_toml, step, float(t), markers, meta["rng_state"], meta["rows"],
-                           meta.get("collections", {}), pressure)
+                           meta.get("collections", {}), pressure,
+                           float(scale) if isinstance(scale, (int, float)) and not isinstance(scale, bool) else None)

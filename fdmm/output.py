@@ -6,7 +6,12 @@ is rewritten (atomically) after each output step and always lists only complete 
 
 Grid fields go to one ``.vti`` (VTK ImageData) per output step: basic-node fields as
 point data, cell-centre fields as cell data (ParaView shows both on the same mesh).
-Markers go to a ``.vtp`` point cloud.
+Markers go to a ``.vtp`` point cloud. ``metadata`` (the unit system and the units of the
+coordinates, the time and every array, :func:`fdmm.output_units.metadata`) goes into each
+file's field data as one-string arrays.
+
+``diagnostics.csv`` may start with comment lines (``#``; the runner's first line is
+``# units: step [1], time [s], ...``), which :func:`read_csv` skips.
 """
 
 from __future__ import annotations
@@ -25,7 +30,8 @@ from fdmm.io import atomic_path, write_text
 
 
 def write_grid_vti(path: str | os.PathLike, grid: Grid, node_fields: Mapping[str, np.ndarray],
-                   cell_fields: Mapping[str, np.ndarray], length_scale: float = 1.0) -> Path:
+                   cell_fields: Mapping[str, np.ndarray], length_scale: float = 1.0,
+                   metadata: Mapping[str, str] | None = None) -> Path:
     """Write grid fields as VTK ImageData.
 
     Parameters
@@ -39,6 +45,8 @@ def write_grid_vti(path: str | os.PathLike, grid: Grid, node_fields: Mapping[str
         Arrays of shape ``grid.shape("centres")`` (cell data), or ``(ny-1, nx-1, 2)`` vectors.
     length_scale : float
         Coordinates are divided by it (e.g. 1e3 to write km).
+    metadata : mapping of str to str, optional
+        Written as field data, one string array of one value per key.
     """
     import pyvista as pv
 
@@ -56,14 +64,17 @@ def write_grid_vti(path: str | os.PathLike, grid: Grid, node_fields: Mapping[str
                 data[name] = vec
             else:
                 raise ValueError(f"field {name!r} has shape {a.shape}, expected {shape} or {shape + (2,)}")
+    for key, value in (metadata or {}).items():
+        img.field_data[key] = np.array([value])
     with atomic_path(path) as tmp:
         img.save(str(tmp))
     return Path(path)
 
 
 def write_markers_vtp(path: str | os.PathLike, x: np.ndarray, y: np.ndarray, fields: Mapping[str, np.ndarray],
-                      length_scale: float = 1.0) -> Path:
-    """Write markers as a VTK point cloud (``.vtp``) with their per-marker fields."""
+                      length_scale: float = 1.0, metadata: Mapping[str, str] | None = None) -> Path:
+    """Write markers as a VTK point cloud (``.vtp``) with their per-marker fields (``metadata``: as for
+    :func:`write_grid_vti`)."""
     import pyvista as pv
 
     pts = np.zeros((x.size, 3))
@@ -72,6 +83,8 @@ def write_markers_vtp(path: str | os.PathLike, x: np.ndarray, y: np.ndarray, fie
     cloud = pv.PolyData(pts)
     for name, arr in fields.items():
         cloud.point_data[name] = np.asarray(arr)
+    for key, value in (metadata or {}).items():
+        cloud.field_data[key] = np.array([value])
     with atomic_path(path) as tmp:
         cloud.save(str(tmp))
     return Path(path)
@@ -106,9 +119,17 @@ class PVDCollection:
         self.entries = [e for e in self.entries if e[0] <= time]
 
 
-def write_csv(path: str | os.PathLike, rows: Iterable[Mapping[str, object]], columns: list[str]) -> Path:
-    """Atomically write ``rows`` (dicts) as CSV with the given column order."""
+def write_csv(path: str | os.PathLike, rows: Iterable[Mapping[str, object]], columns: list[str],
+              comment: str | None = None) -> Path:
+    """Atomically write ``rows`` (dicts) as CSV with the given column order.
+
+    ``comment`` (a line starting with ``#``, e.g. the units of the columns) goes before the header.
+    """
     buf = io.StringIO()
+    if comment is not None:
+        if not comment.startswith("#") or "\n" in comment:
+            raise ValueError(f"a CSV comment is one line starting with '#', got {comment!r}")
+        buf.write(comment + "\n")
     w = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
     w.writeheader()
     for r in rows:
@@ -132,6 +153,6 @@ def append_csv_row(path: str | os.PathLike, row: Mapping[str, object], columns: 
 
 
 def read_csv(path: str | os.PathLike) -> list[dict[str, str]]:
-    """Read a CSV written by :func:`write_csv` (values as strings)."""
+    """Read a CSV written by :func:`write_csv` (values as strings; comment lines, ``#``, skipped)."""
     with open(path, newline="", encoding="utf-8") as fh:
-        return list(csv.DictReader(fh))
+        return list(csv.DictReader(line for line in fh if not line.startswith("#")))

@@ -4,8 +4,8 @@ Output folder layout::
 
     OUT/model.toml                the effective model file (after --set overrides)
     OUT/diagnostics.csv           one row per step (fdmm.stepping.DIAGNOSTIC_COLUMNS; appended per step,
-                                  rewritten atomically at each checkpoint)
-    OUT/fields.pvd, markers.pvd   ParaView collections (open these; times in the model's display unit)
+                                  rewritten atomically at each checkpoint); its first line gives the units
+    OUT/fields.pvd, markers.pvd   ParaView collections (open these; times in model time units, s in SI)
     OUT/fields_<step>.vti         grid fields: nodes as point data, centres as cell data
     OUT/markers_<step>.vtp        markers with their fields
     OUT/snapshot_<step>.png       density, log10 viscosity, velocity (+ markers; T if thermal)
@@ -34,6 +34,7 @@ from fdmm.checkpoint import checkpoint_name, load_checkpoint, save_checkpoint
 from fdmm.fields import written_arrays
 from fdmm.config import load_model
 from fdmm.io import write_text
+from fdmm.output_units import GRID_ARRAY_UNITS, MARKER_ARRAY_UNITS, metadata, units_line
 from fdmm.output import PVDCollection, append_csv_row, write_csv, write_grid_vti, write_markers_vtp
 from fdmm.run_folder import claim
 from fdmm.steady import SteadyStateDetector
@@ -103,7 +104,11 @@ class _Interrupt:
 
 
 def output_fields(model: Model, result: StepResult) -> tuple[dict, dict]:
-    """Node and centre fields written to ParaView and the snapshots."""
+    """Node and centre fields written to ParaView and the snapshots (units: :mod:`fdmm.output_units`).
+
+    ``p`` is the total pressure referenced to the top surface, ``p_dynamic`` the total minus the
+    lithostatic pressure (:mod:`fdmm.pressure`).
+    """
     g, m, it = model.grid, model.markers, model.interpolator
     props = model.marker_properties()
     f = result.fields
@@ -116,7 +121,8 @@ def output_fields(model: Model, result: StepResult) -> tuple[dict, dict]:
         "log10_eta_s": np.log10(f.eta_s),
         "velocity": np.stack([vxn, vyn], axis=-1),
     }
-    centres = {"eta_n": f.eta_n, "p": sol.p}
+    p_total, p_lith = model.pressures(f, sol)
+    centres = {"eta_n": f.eta_n, "p": p_total, "p_dynamic": p_total - p_lith}
     if model.thermal:
         centres["T"] = f.T_new
         centres["k"] = f.k
@@ -152,14 +158,13 @@ class Runner:
         self.out = Path(out)
         self._lock = claim(self.out, continuing=continuing, overwrite=overwrite)
         self.rows = list(rows or [])
-        # ParaView shows the collection's time stamps: write them in the model's display unit.
-        self.time_scale = model.config.units.time_scale if model.config.units.si else 1.0
+        # One unit system in every output: the model's own (SI: coordinates in m, time stamps in s).
+        self.si = model.config.units.si
         self.pvd = {name: PVDCollection(self.out / f"{name}.pvd") for name in ("fields", "markers")}
         for name, entries in (collections or {}).items():
             if name in self.pvd:
                 self.pvd[name].entries = [tuple(e) for e in entries]
-                self.pvd[name].truncate(model.time / self.time_scale)
-        self.length_scale = model.config.units.length_scale if model.config.units.si else 1.0
+                self.pvd[name].truncate(model.time)
         self.steady = SteadyStateDetector.from_config(model.config.time)
         if self.steady is not None:
             self.steady.prime(self.rows)
@@ -191,7 +196,11 @@ class Runner:
         report = model.refill_markers(refill_to) if regrid else None
         out = Path(out) if out is not None else Path(path).parent
         own = out.resolve() == Path(path).resolve().parent
-        runner = cls(model, out, state.rows if history else None, state.collections if history else None,
+        collections = state.collections
+        if state.collection_time_scale is None:  # an older checkpoint: time stamps in the display unit
+            scale = saved.units.time_scale if saved.units.si else 1.0
+            collections = {k: [(t * scale, f) for t, f in v] for k, v in collections.items()}
+        runner = cls(model, out, state.rows if history else None, collections if history else None,
                      continuing=own, overwrite=overwrite)
         if regrid:
             runner.regrid_report = report
@@ -203,9 +212,10 @@ class Runner:
     def _write_markers(self) -> None:
         m = self.model
         name = f"markers_{m.step:06d}.vtp"
-        write_markers_vtp(self.out / name, m.markers.x, m.markers.y,
-                          {"id": m.markers.ids, **m.markers.fields}, self.length_scale)
-        self.pvd["markers"].add(m.time / self.time_scale, self.out / name)
+        fields = {"id": m.markers.ids, **m.markers.fields}
+        write_markers_vtp(self.out / name, m.markers.x, m.markers.y, fields,
+                          metadata=metadata(fields, MARKER_ARRAY_UNITS, self.si))
+        self.pvd["markers"].add(m.time, self.out / name)
 
     def _write_fields(self, result: StepResult, step: int, t: float) -> None:
         m = self.model
@@ -214,9 +224,11 @@ class Runner:
         if cfg.paraview:
             name = f"fields_{step:06d}.vti"
             keep = written_arrays(cfg.fields)  # [output] fields
-            write_grid_vti(self.out / name, m.grid, {k: v for k, v in nodes.items() if k in keep},
-                           {k: v for k, v in centres.items() if k in keep}, self.length_scale)
-            self.pvd["fields"].add(t / self.time_scale, self.out / name)
+            node_fields = {k: v for k, v in nodes.items() if k in keep}
+            cell_fields = {k: v for k, v in centres.items() if k in keep}
+            write_grid_vti(self.out / name, m.grid, node_fields, cell_fields,
+                           metadata=metadata([*node_fields, *cell_fields], GRID_ARRAY_UNITS, self.si))
+            self.pvd["fields"].add(t, self.out / name)
         if cfg.png:
             from fdmm.plotting import plot_snapshot
 
@@ -224,7 +236,7 @@ class Runner:
                           max_markers=cfg.markers_in_png)
 
     def _write_diagnostics(self) -> None:
-        write_csv(self.out / "diagnostics.csv", self.rows, DIAGNOSTIC_COLUMNS)
+        write_csv(self.out / "diagnostics.csv", self.rows, DIAGNOSTIC_COLUMNS, units_line(DIAGNOSTIC_COLUMNS, self.si))
 
     def checkpoint(self) -> Path:
         """Write ``checkpoint_<step>.npz`` now (and ``diagnostics.csv`` in full, atomically)."""

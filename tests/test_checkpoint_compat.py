@@ -24,8 +24,8 @@ DATA = Path(__file__).parent / "data" / "checkpoint_v1"
 
 
 def _rows(path: Path) -> list[dict[str, str]]:
-    with open(path, newline="") as fh:
-        return list(csv.DictReader(fh))
+    with open(path, newline="") as fh:  # diagnostics.csv's first line, "# units: ...", is a comment
+        return list(csv.DictReader(line for line in fh if not line.startswith("#")))
 
 
 @pytest.mark.parametrize("model", ["falling-block-1e27", "falling-block-thermal"])

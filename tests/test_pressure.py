@@ -127,6 +127,9 @@ def test_restart_repeats_the_pressure_bit_for_bit_and_an_old_checkpoint_starts_l
     old = tmp_path / "old.npz"
     with np.load(ck, allow_pickle=False) as data:
         arrays = {k: data[k] for k in data.files if k != "pressure"}
+    meta = json.loads(str(arrays["meta"]))
+    del meta["collection_time_scale"]
+    arrays["meta"] = np.array(json.dumps(meta))
     np.savez(old, **arrays)
     shutil.rmtree(tmp_path / "b")
     runner = Runner.from_checkpoint(old, tmp_path / "b")

@@ -81,11 +81,12 @@ def test_restart_on_a_finer_grid(tmp_path):
 
 def test_diagnostics_appended_per_step_equal_a_full_rewrite(tmp_path):
     from fdmm.output import write_csv
+    from fdmm.output_units import units_line
     from fdmm.stepping import DIAGNOSTIC_COLUMNS
 
     runner = Runner(Model(_cfg(["output.checkpoint_every=2", "output.every=100"])), tmp_path / "a")
     summary = runner.run(steps=3, quiet=True)
-    write_csv(tmp_path / "full.csv", summary.rows, DIAGNOSTIC_COLUMNS)
+    write_csv(tmp_path / "full.csv", summary.rows, DIAGNOSTIC_COLUMNS, units_line(DIAGNOSTIC_COLUMNS, True))
     assert (tmp_path / "a" / "diagnostics.csv").read_bytes() == (tmp_path / "full.csv").read_bytes()
     # A line appended after the checkpoint (a crash mid-run) is dropped when the run restarts from it.
     ck = tmp_path / "a" / "checkpoint_000002.npz"
