@@ -30,7 +30,9 @@ The laws
     ``eta = A exp((E + P V)/(R T))``, or with a reference viscosity ``eta0`` at
     ``Tref`` instead of ``A``: ``eta = eta0 exp(E/R (1/T - 1/Tref) + P V/(R T))``.
     ``R = 8.314462618 J/(mol K)``, activation volume ``V`` defaults to 0 (then
-    no pressure is needed). Needs ``T > 0``.
+    no pressure is needed). Needs ``T > 0``. In a run, ``P`` is the total pressure
+    of the previous step (the lithostatic pressure on the first step) at the
+    markers (:meth:`fdmm.stepping.Model.marker_pressure`, :mod:`fdmm.pressure`).
 ``hofmeister`` (conductivity, the paper's eq. 16)
     ``k = a + b/(T + c)`` with ``a = 0.73 W/(m K)``, ``b = 1293 W/m``, ``c = 77 K``
     by default. Needs ``T + c > 0``.
