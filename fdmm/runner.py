@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fdmm.checkpoint import checkpoint_name, load_checkpoint, save_checkpoint
+from fdmm.checkpoint import CheckpointError, checkpoint_name, load_checkpoint, save_checkpoint
 from fdmm.fields import written_arrays
 from fdmm.config import load_model
 from fdmm.io import write_text
@@ -191,8 +191,11 @@ class Runner:
         model = Model(cfg, markers=state.markers, rng_state=state.rng_state)
         model.step, model.time = state.step, state.time
         regrid = cfg.domain != saved.domain
-        if state.pressure is not None and state.pressure.shape == model.grid.shape("centres") and not regrid:
-            model.pressure = state.pressure  # else the first step takes the lithostatic pressure
+        if state.pressure is not None and not regrid:  # else the first step takes the lithostatic pressure
+            if state.pressure.shape != model.grid.shape("centres"):
+                raise CheckpointError(f"checkpoint {str(path)!r} is damaged: its pressure has shape "
+                                      f"{state.pressure.shape}, its grid has {model.grid.shape('centres')} cells")
+            model.pressure = state.pressure
         report = model.refill_markers(refill_to) if regrid else None
         out = Path(out) if out is not None else Path(path).parent
         own = out.resolve() == Path(path).resolve().parent

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 
 import numpy as np
@@ -136,3 +137,21 @@ def test_restart_repeats_the_pressure_bit_for_bit_and_an_old_checkpoint_starts_l
     assert runner.model.pressure is None
     row = runner.run(steps=1, quiet=True).rows[-1]
     assert row["step"] == 3 and row["vrms"] != full.rows[2]["vrms"]
+
+
+@pytest.mark.parametrize("pressure,words", [
+    (np.full((16, 16), np.nan), "its pressure is not a finite 2-D array"),
+    (np.zeros(16), "its pressure is not a finite 2-D array"),
+    (np.zeros((15, 16)), "its pressure has shape (15, 16), its grid has (16, 16) cells"),
+])
+def test_a_damaged_pressure_in_a_checkpoint_is_refused(small_config, tmp_path, pressure, words):
+    from fdmm.checkpoint import CheckpointError
+
+    cfg = ["output.checkpoint_every=1", "output.png=false", "output.paraview=false"]
+    Runner(_model(small_config, extra=cfg), tmp_path / "a").run(steps=1, quiet=True)
+    with np.load(tmp_path / "a" / "checkpoint_000001.npz", allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays["pressure"] = pressure
+    np.savez(tmp_path / "bad.npz", **arrays)
+    with pytest.raises(CheckpointError, match=re.escape(words)):
+        Runner.from_checkpoint(tmp_path / "bad.npz", tmp_path / "b")
