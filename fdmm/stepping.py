@@ -40,6 +40,7 @@ from fdmm.fields import OPTIONAL_SOURCES, GridFields, interpolated_fields
 from fdmm.markers import Markers
 from fdmm.materials import MaterialTable, limit_viscosity
 from fdmm.population import control_population
+from fdmm.pressure import lithostatic_pressure, total_pressure
 from fdmm.stokes import StokesSolution, StokesSolver
 
 #: Columns of ``diagnostics.csv``, in order.
@@ -127,6 +128,11 @@ class Model:
                 markers.add_field("T", values=initial_temperature(config, markers.x, markers.y, phase))
         self.markers = markers
         self.markers.sort(self.grid)
+        #: The total pressure of the last step's Stokes solve at the cell centres (:mod:`fdmm.pressure`),
+        #: which pressure-dependent laws take at the next step; ``None`` before the first step (and after
+        #: a restart from a checkpoint without it): the lithostatic pressure is taken then.
+        self.pressure: np.ndarray | None = None
+        self.needs_pressure = self.materials.needs_pressure()
         self.stokes = StokesSolver(self.grid, config.velocity_bcs(0.0), backend=config.solver.backend,
                                    tolerance=config.solver.tolerance)
         #: Markers raised to ``physics.eta_min`` and lowered to ``physics.eta_max`` by the last evaluation.
@@ -221,10 +227,35 @@ class Model:
         if self.thermal:
             props += ["conductivity", "heat_capacity", "radiogenic_heat", "expansivity"]
         T = self.markers.fields.get("T")
-        out = self.materials.evaluate(self.markers.fields["phase"], T, None, properties=props)
+        P = self.marker_pressure() if self.needs_pressure else None
+        out = self.materials.evaluate(self.markers.fields["phase"], T, P, properties=props)
         ph = self.config.physics
         out["viscosity"], *self.viscosity_cut = limit_viscosity(out["viscosity"], ph.eta_min, ph.eta_max)
         return out
+
+    def marker_pressure(self) -> np.ndarray:
+        """The pressure the material laws take at the markers (Pa in SI models).
+
+        The total pressure of the previous step's Stokes solve (:attr:`pressure`, at the cell
+        centres), interpolated to the markers' present positions by the model's interpolator
+        (``to_markers``; ``mic``: bilinear from the centres, Gerya 2010); before the first
+        step, or after a restart from a checkpoint that holds no pressure, the lithostatic
+        pressure of the markers' density (:func:`fdmm.pressure.lithostatic_pressure`).
+        """
+        g, m = self.grid, self.markers
+        grid_p = self.pressure
+        if grid_p is None:
+            rho = self.materials.evaluate_property("density", m.fields["phase"], m.fields.get("T"))
+            grid_p = lithostatic_pressure(g, self.interpolator.to_grid(m, rho, g, "vy"),
+                                          self.config.physics.gravity[1])
+        return self.interpolator.to_markers(grid_p, g, "centres", m)
+
+    def pressures(self, fields: GridFields, sol: StokesSolution) -> tuple[np.ndarray, np.ndarray]:
+        """The total pressure (referenced to the top surface) and the lithostatic pressure of a solve.
+
+        See :func:`fdmm.pressure.total_pressure`; the dynamic pressure is their difference.
+        """
+        return total_pressure(self.grid, sol.p, fields.rho_vy, self.config.physics.gravity[1])
 
     def grid_fields(self, props: dict[str, np.ndarray]) -> GridFields:
         """Interpolate marker properties to the grid points that need them (the marker -> grid stage).
@@ -304,7 +335,7 @@ class Model:
 
         inputs = {"stokes": sol, **fields.heating_inputs(self.heating_requires)}
         if "P" in self.heating_requires:
-            inputs["P"] = self._total_pressure(fields, sol)
+            inputs["P"] = self.pressures(fields, sol)[0]  # the Stokes pressure is the total one
         H = total_heating(self.heating_terms, inputs, self.grid) if self.heating_terms else 0.0
         heating = float(np.sum(np.broadcast_to(H, self.grid.shape("centres"))) * self.grid.dx * self.grid.dy)
         limit = self.config.time.max_temperature_change
@@ -316,15 +347,6 @@ class Model:
                 return EnergyStep(res, dt, repeats, heating)
             dt *= 0.95 * limit / change  # proportional cut, with a small margin
             repeats += 1
-
-    def _total_pressure(self, fields: GridFields, sol: StokesSolution) -> np.ndarray:
-        """Dynamic pressure plus the lithostatic pressure from the top (for the adiabatic term)."""
-        g = self.grid
-        gy = self.config.physics.gravity[1]
-        rho = fields.rho
-        # Integrate rho |g| dy downward from the top, at the cell centres.
-        lith = np.cumsum((rho * abs(gy) * g.dy)[::-1, :], axis=0)[::-1, :] - 0.5 * rho * abs(gy) * g.dy
-        return sol.p + lith
 
     def snapshot(self) -> StepResult:
         """The grid fields and Stokes solution of the current state, without advancing.
@@ -379,6 +401,7 @@ class Model:
             check_velocity_boundary(self.config, self.grid, self.time)
             self.stokes.set_bcs(self.config.velocity_bcs(self.time))
         sol = self.solve_stokes(fields)
+        self.pressure = self.pressures(fields, sol)[0]
         c3 = time.perf_counter()
         dt = self.time_step(sol, end_time, fields)
         row: dict[str, Any] = {"repeats": 0, "dt_courant": dt}
