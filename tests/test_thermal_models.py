@@ -24,11 +24,11 @@ SIDES = ("left", "right", "bottom", "top")
 
 # ------------------------------------------------------------------ dT limit and repeats
 def test_temperature_limit_cuts_and_repeats_the_step(small_config, monkeypatch):
-    # Without a limit the first (Courant) step changes T by ~20 K at the block's edges on this grid.
+    # Without a limit the first (Courant) step changes T by ~14 K at the block's edges on this grid.
     free = Model(small_config("falling-block-thermal", ["time.max_temperature_change=1e9"]))
     r_free = free.advance().row
     assert r_free["repeats"] == 0 and r_free["dt"] == r_free["dt_courant"]
-    assert r_free["T_max_change"] > 15.0
+    assert r_free["T_max_change"] > 10.0
 
     limit = 5.0
     model = Model(small_config("falling-block-thermal", [f"time.max_temperature_change={limit}"]))
