@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fdmm.io import atomic_path
+from fdmm.io import atomic_file
 from fdmm.markers import Markers
 
 #: Format version stored in every checkpoint.
@@ -72,9 +72,8 @@ def save_checkpoint(path: str | os.PathLike, model, rows: list, collections: dic
         "rows": [{k: _plain(v) for k, v in r.items()} for r in rows],
         "collections": collections,
     }
-    with atomic_path(path, suffix=".npz") as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, config_toml=np.array(model.config.to_toml()), meta=np.array(json.dumps(meta)), **arrays)
+    with atomic_file(path) as fh:
+        np.savez(fh, config_toml=np.array(model.config.to_toml()), meta=np.array(json.dumps(meta)), **arrays)
     return Path(path)
 
 

@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from fdmm.io import atomic_path  # noqa: E402
+from fdmm.io import atomic_file  # noqa: E402
 
 
 def plot_snapshot(path: str | os.PathLike, model, nodes: dict, centres: dict, time: float,
@@ -71,7 +71,9 @@ def plot_snapshot(path: str | os.PathLike, model, nodes: dict, centres: dict, ti
         ax.set_title(title, fontsize=9)
     fig.suptitle(f"{model.config.model.name}: t = {time / ts:.4g} {tu}, {grid.nx} x {grid.ny} nodes, "
                  f"{len(m)} markers, interpolator {model.interpolator.name}", fontsize=10)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=100, format="png")
-    plt.close(fig)
+    try:
+        fig.tight_layout()
+        with atomic_file(path) as fh:
+            fig.savefig(fh, dpi=100, format="png")
+    finally:
+        plt.close(fig)
