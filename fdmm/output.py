@@ -21,7 +21,8 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from fdmm.grid import Grid
-from fdmm.io import atomic_path, write_text
+from fdmm.io import append_text, write_text
+from fdmm.vtk_xml import write_image_data, write_point_cloud
 
 
 def write_grid_vti(path: str | os.PathLike, grid: Grid, node_fields: Mapping[str, np.ndarray],
@@ -40,12 +41,9 @@ def write_grid_vti(path: str | os.PathLike, grid: Grid, node_fields: Mapping[str
     length_scale : float
         Coordinates are divided by it (e.g. 1e3 to write km).
     """
-    import pyvista as pv
-
-    img = pv.ImageData(dimensions=(grid.nx, grid.ny, 1), spacing=(grid.dx / length_scale, grid.dy / length_scale, 1.0),
-                       origin=(grid.x0 / length_scale, grid.y0 / length_scale, 0.0))
-    for data, fields, shape in ((img.point_data, node_fields, grid.shape("nodes")),
-                                (img.cell_data, cell_fields, grid.shape("centres"))):
+    point_data, cell_data = {}, {}
+    for data, fields, shape in ((point_data, node_fields, grid.shape("nodes")),
+                                (cell_data, cell_fields, grid.shape("centres"))):
         for name, arr in fields.items():
             a = np.asarray(arr)
             if a.shape == shape:
@@ -56,25 +54,17 @@ def write_grid_vti(path: str | os.PathLike, grid: Grid, node_fields: Mapping[str
                 data[name] = vec
             else:
                 raise ValueError(f"field {name!r} has shape {a.shape}, expected {shape} or {shape + (2,)}")
-    with atomic_path(path) as tmp:
-        img.save(str(tmp))
-    return Path(path)
+    return write_image_data(path, (grid.nx, grid.ny, 1), (grid.x0 / length_scale, grid.y0 / length_scale, 0.0),
+                            (grid.dx / length_scale, grid.dy / length_scale, 1.0), point_data, cell_data)
 
 
 def write_markers_vtp(path: str | os.PathLike, x: np.ndarray, y: np.ndarray, fields: Mapping[str, np.ndarray],
                       length_scale: float = 1.0) -> Path:
     """Write markers as a VTK point cloud (``.vtp``) with their per-marker fields."""
-    import pyvista as pv
-
     pts = np.zeros((x.size, 3))
     pts[:, 0] = x / length_scale
     pts[:, 1] = y / length_scale
-    cloud = pv.PolyData(pts)
-    for name, arr in fields.items():
-        cloud.point_data[name] = np.asarray(arr)
-    with atomic_path(path) as tmp:
-        cloud.save(str(tmp))
-    return Path(path)
+    return write_point_cloud(path, pts, {name: np.asarray(arr) for name, arr in fields.items()})
 
 
 class PVDCollection:
@@ -127,8 +117,7 @@ def append_csv_row(path: str | os.PathLike, row: Mapping[str, object], columns: 
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
     w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
-    with open(path, "a", encoding="utf-8") as fh:
-        fh.write(buf.getvalue())
+    append_text(path, buf.getvalue())
 
 
 def read_csv(path: str | os.PathLike) -> list[dict[str, str]]:
