@@ -11,16 +11,22 @@ Output folder layout::
     OUT/snapshot_<step>.png       density, log10 viscosity, velocity (+ markers; T if thermal)
     OUT/checkpoint_<step>.npz     restart files
 
-Every file is written atomically, except that ``diagnostics.csv`` grows by one appended
-line per step between its atomic rewrites (rewriting it every step costs time quadratic in
-the run's length: 0.37 s for 7,600 rows, against 0.2 ms for one appended line). Ctrl-C finishes the step in progress, writes a
-checkpoint and returns; a second Ctrl-C aborts at once. With ``time.steady_tolerance``
-set the run also stops once the Nusselt numbers and vrms have stopped changing
+A failed write (a full disk) ends the run with an :class:`OSError` naming the file; first a
+checkpoint of the steps taken since the last one is tried (atomic too: if it does not fit,
+the folder is left as it was). Every file is written atomically, except that
+``diagnostics.csv`` grows by one appended line per step between its atomic rewrites
+(rewriting it every step costs time quadratic in the run's length: 0.37 s for 7,600 rows,
+against 0.2 ms for one appended line); a failed append is cut back, a killed one can leave
+a partial last line, which a restart replaces (it rewrites the file from its checkpoint).
+Ctrl-C finishes the step in progress, writes a checkpoint and returns; a second Ctrl-C
+aborts at once. With ``time.steady_tolerance`` set the run also stops once the Nusselt
+numbers and vrms have stopped changing
 (:mod:`fdmm.steady`; column ``steady_change`` of ``diagnostics.csv``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import re
 import signal
 import sys
@@ -165,8 +171,15 @@ class Runner:
             self.steady.prime(self.rows)
         #: What :meth:`from_checkpoint` added and removed when the grid changed (a PopulationReport), else None.
         self.regrid_report = None
-        _remove_stale_temporaries(self.out)
-        write_text(self.out / "model.toml", model.config.to_toml())
+        self._saved_step = model.step  # the state a checkpoint or the model file already holds
+        self._checkpoint_failed = False  # a checkpoint write failed: not retried (_checkpoint_after_failed_write)
+        self._unrecorded: dict | None = None
+        try:
+            _remove_stale_temporaries(self.out)
+            write_text(self.out / "model.toml", model.config.to_toml())
+        except BaseException:  # a full disk: the folder is not this run's after all
+            self._lock.close()
+            raise
 
     @classmethod
     def from_checkpoint(cls, path, out=None, overrides=None, *, refill_to: int | None = None,
@@ -227,10 +240,43 @@ class Runner:
     def checkpoint(self) -> Path:
         """Write ``checkpoint_<step>.npz`` now (and ``diagnostics.csv`` in full, atomically)."""
         self._write_diagnostics()
+        return self._save_checkpoint()
+
+    def _save_checkpoint(self) -> Path:
+        """``checkpoint_<step>.npz`` alone."""
         path = self.out / checkpoint_name(self.model.step)
-        save_checkpoint(path, self.model, self.rows,
-                        {k: [list(e) for e in v.entries] for k, v in self.pvd.items()})
+        try:
+            save_checkpoint(path, self.model, self.rows,
+                            {k: [list(e) for e in v.entries] for k, v in self.pvd.items()})
+        except OSError:
+            self._checkpoint_failed = True
+            raise
+        self._saved_step, self._checkpoint_failed = self.model.step, False
         self.model.reset_solver_analysis()
+        return path
+
+    def _checkpoint_after_failed_write(self) -> Path | None:
+        """After an output write failed (a full disk), a checkpoint of the steps taken since the last one, if it fits.
+
+        It cannot make things worse: the checkpoint is written atomically (one that does not
+        fit leaves the folder as it was, and its error is dropped: the failed write's is the one
+        reported), and it is not tried when the failed write was a checkpoint, when no step was
+        taken since the last one, or when the rows do not describe the model's state.
+        """
+        m, rows = self.model, self.rows
+        if self._checkpoint_failed or m.step == self._saved_step:
+            return None
+        pending = self._unrecorded  # the row of a step whose field write failed
+        if pending is not None and pending.get("step") == m.step and (not rows or rows[-1].get("step") != m.step):
+            rows.append(pending)
+        if rows and rows[-1].get("step") != m.step:
+            return None
+        try:
+            path = self._save_checkpoint()  # first: it holds the rows too (a restart rewrites diagnostics.csv)
+        except OSError:
+            return None
+        with contextlib.suppress(OSError):
+            self._write_diagnostics()
         return path
 
     # ------------------------------------------------------------------ loop
@@ -262,6 +308,9 @@ class Runner:
             self._lock = claim(self.out, continuing=True)
         try:
             return self._loop(total, steps, end_time, quiet, progress)
+        except OSError:  # a failed write (a full disk): save what can be saved, then report the write's error
+            self._checkpoint_after_failed_write()
+            raise
         finally:
             self._lock.close()
             self._lock = None
@@ -319,7 +368,11 @@ class Runner:
         result = m.advance(end_time)
         c = time.perf_counter()
         if write_now:
-            self._write_fields(result, step0, t0)
+            try:
+                self._write_fields(result, step0, t0)
+            except OSError:
+                self._unrecorded = result.row  # the step is taken: a checkpoint after the failure keeps its row
+                raise
             self._last_output = step0
         result.row["t_output"] = t_out + time.perf_counter() - c
         return result.row
