@@ -14,6 +14,9 @@ from __future__ import annotations
 import json
 import math
 import os
+import tomllib
+import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -79,27 +82,203 @@ def save_checkpoint(path: str | os.PathLike, model, rows: list, collections: dic
 
 
 def load_checkpoint(path: str | os.PathLike) -> CheckpointState:
-    """Read a checkpoint written by :func:`save_checkpoint`."""
+    """Read a checkpoint written by :func:`save_checkpoint`.
+
+    Every member is checked before it is used: a file that is not an ``.npz`` archive (empty,
+    truncated, text, a single ``.npy`` array), an archive from elsewhere, a missing member, an
+    array header that does not match its data (a forged shape or dtype), metadata that is not
+    a JSON object, and markers or metadata of the wrong kind are each refused with one
+    :class:`CheckpointError` naming the file and what is wrong; nothing is allocated from a
+    size the file only claims.
+
+    Raises
+    ------
+    CheckpointError
+    """
     p = Path(path)
+    label = f"checkpoint {str(p)!r}"
+    if p.is_dir():
+        raise CheckpointError(f"{label} is a folder, not a checkpoint file (give one of its "
+                              f"checkpoint_<step>.npz files)")
     if not p.is_file():
-        raise CheckpointError(f"checkpoint {str(p)!r} does not exist")
+        raise CheckpointError(f"{label} does not exist")
     try:
-        with np.load(p, allow_pickle=False) as data:
-            meta = json.loads(str(data["meta"]))
-            config_toml = str(data["config_toml"])
-            fields = {k.split(":", 1)[1]: data[k] for k in data.files if k.startswith("field:")}
-            markers = Markers(data["x"], data["y"], fields, ids=data["ids"])
-    except (OSError, KeyError, ValueError) as exc:
-        raise CheckpointError(f"cannot read checkpoint {str(p)!r}: {exc}") from exc
+        archive = zipfile.ZipFile(p)
+    except (zipfile.BadZipFile, EOFError, ValueError):
+        raise CheckpointError(f"{label} is not a checkpoint: {_what_it_is(p)}") from None
+    except OSError as exc:
+        raise CheckpointError(f"cannot read {label}: {exc.strerror or exc}") from None
+    with archive:
+        arrays = _read_members(archive, label)
+    meta = _meta(arrays["meta"], label)
+    markers = _markers(arrays, meta, label)
+    return CheckpointState(_config_toml(arrays["config_toml"], label), meta["step"], float(meta["time"]),
+                           markers, meta["rng_state"], meta["rows"], meta["collections"])
+
+
+def _what_it_is(p: Path) -> str:
+    """What a file that is no ``.npz`` archive seems to be, for the message."""
+    with open(p, "rb") as fh:
+        head = fh.read(512)
+    if not head:
+        return "the file is empty"
+    if head.startswith(b"\x93NUMPY"):
+        return "it is a single NumPy array (.npy), not an .npz archive"
+    if head.startswith(b"PK"):
+        return "the archive is truncated or damaged"
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError:
+        return "it is not an .npz archive"
+    return "it is a text file, not an .npz archive"
+
+
+def _read_members(archive: zipfile.ZipFile, label: str) -> dict[str, np.ndarray]:
+    """Every ``.npy`` member that a checkpoint has, each checked against its kind (see ``_KINDS``)."""
+    names = {n[:-4]: n for n in archive.namelist() if n.endswith(".npy")}
+    missing = [k for k in _KINDS if k not in names]
+    if "meta" in missing or "config_toml" in missing:
+        held = ", ".join(sorted(names)) or "nothing"
+        absent = " or ".join(repr(k) for k in ("meta", "config_toml") if k in missing)
+        raise CheckpointError(f"{label} is not an fdmm checkpoint: it has no {absent} member (it holds: {held})")
+    if missing:
+        raise CheckpointError(f"{label} is damaged: member {missing[0]!r} ({_KINDS[missing[0]][1]}) is missing")
+    out = {}
+    for key, member in names.items():
+        if key in _KINDS or key.startswith("field:"):
+            kinds, what = _KINDS.get(key, ("biuf", "a marker field"))
+            out[key] = _read_array(archive, member, key, kinds, what, label)
+    return out
+
+
+#: Members every checkpoint has: dtype kinds allowed and what each holds (for messages).
+_KINDS = {
+    "meta": ("U", "the step, time and run state as JSON"),
+    "config_toml": ("U", "the model file"),
+    "x": ("f", "marker x positions"),
+    "y": ("f", "marker y positions"),
+    "ids": ("iu", "marker ids"),
+    "field:phase": ("iu", "the material of each marker"),
+}
+
+
+def _read_array(archive: zipfile.ZipFile, member: str, key: str, kinds: str, what: str, label: str) -> np.ndarray:
+    """One ``.npy`` member, its header checked against the bytes it holds before anything is allocated."""
+    from numpy.lib import format as npy
+
+    info = archive.getinfo(member)
+    where = f"{label} is damaged: member {key!r} ({what})"
+    try:
+        with archive.open(info) as fh:
+            try:
+                version = npy.read_magic(fh)
+                read_header = {(1, 0): npy.read_array_header_1_0, (2, 0): npy.read_array_header_2_0}[version]
+                shape, fortran, dtype = read_header(fh)
+            except (ValueError, KeyError, SyntaxError, TypeError):
+                raise CheckpointError(f"{where} has no valid .npy array header") from None
+            offset = fh.tell()
+            if dtype.hasobject or dtype.kind not in kinds:
+                raise CheckpointError(f"{where} has dtype {dtype.str!r} ({dtype.kind!r}); a checkpoint stores "
+                                      f"{_kind_names(kinds)} there")
+            claimed = math.prod(shape) * dtype.itemsize
+            held = info.file_size - offset
+            if claimed != held:
+                raise CheckpointError(f"{where} claims shape {tuple(shape)} of {dtype.str!r} ({claimed} bytes) but "
+                                      f"holds {held} bytes")
+            data = fh.read(held)
+    except CheckpointError:
+        raise
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        raise CheckpointError(f"{where} cannot be read: {exc}") from None
+    if len(data) != held:
+        raise CheckpointError(f"{where} is truncated: {len(data)} of {held} bytes")
+    return np.frombuffer(data, dtype=dtype).reshape(shape, order="F" if fortran else "C").copy()
+
+
+def _kind_names(kinds: str) -> str:
+    names = {"U": "text", "f": "floats", "i": "integers", "u": "integers", "b": "booleans"}
+    return " or ".join(dict.fromkeys(names[k] for k in kinds))
+
+
+def _text(arr: np.ndarray, key: str, label: str) -> str:
+    if arr.shape != ():
+        raise CheckpointError(f"{label} is damaged: member {key!r} has shape {arr.shape}, expected one text")
+    return str(arr[()])
+
+
+def _config_toml(arr: np.ndarray, label: str) -> str:
+    text = _text(arr, "config_toml", label)
+    try:
+        tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CheckpointError(f"{label} is damaged: its model file (member 'config_toml') is not TOML: "
+                              f"{exc}") from None
+    return text
+
+
+def _meta(arr: np.ndarray, label: str) -> dict:
+    """The checkpoint's metadata (a JSON object), each entry checked."""
+    try:
+        meta = json.loads(_text(arr, "meta", label))
+    except json.JSONDecodeError as exc:
+        raise CheckpointError(f"{label} is damaged: its metadata (member 'meta') is not JSON: {exc}") from None
+    if not isinstance(meta, dict):
+        raise CheckpointError(f"{label} is damaged: its metadata (member 'meta') is a JSON "
+                              f"{_json_kind(meta)}, not an object")
     if meta.get("version") != VERSION:
-        raise CheckpointError(f"checkpoint {str(p)!r} has format version {meta.get('version')}, "
+        raise CheckpointError(f"{label} has format version {meta.get('version')!r}, "
                               f"this fdmm reads version {VERSION}")
-    step, t = meta.get("step"), meta.get("time")
-    if isinstance(step, bool) or not isinstance(step, int) or step < 0:
-        raise CheckpointError(f"checkpoint {str(p)!r} is damaged: its step is {step!r}, not a count >= 0")
+    step, t, next_id = meta.get("step"), meta.get("time"), meta.get("next_id")
+    if not _count(step):
+        raise CheckpointError(f"{label} is damaged: its step is {step!r}, not a count >= 0")
     if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or t < 0:
-        raise CheckpointError(f"checkpoint {str(p)!r} is damaged: its model time is {t!r}, "
-                              f"not a finite time >= 0")
-    markers.next_id = int(meta["next_id"])
-    return CheckpointState(config_toml, step, float(t), markers,
-                           meta["rng_state"], meta["rows"], meta.get("collections", {}))
+        raise CheckpointError(f"{label} is damaged: its model time is {t!r}, not a finite time >= 0")
+    if not _count(next_id):
+        raise CheckpointError(f"{label} is damaged: its next marker id is {next_id!r}, not a count >= 0")
+    rows, collections = meta.get("rows"), meta.setdefault("collections", {})
+    if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+        raise CheckpointError(f"{label} is damaged: its diagnostics rows are a JSON {_json_kind(rows)}, "
+                              f"not a list of objects")
+    if not (isinstance(collections, dict) and all(
+            isinstance(v, list) and all(isinstance(e, list) and len(e) == 2 for e in v) for v in collections.values())):
+        raise CheckpointError(f"{label} is damaged: its ParaView collections are not an object of "
+                              f"[time, file] lists")
+    try:
+        np.random.default_rng().bit_generator.state = meta.get("rng_state")
+    except (TypeError, ValueError, KeyError) as exc:
+        raise CheckpointError(f"{label} is damaged: its random generator state is not a PCG64 state "
+                              f"({exc})") from None
+    return meta
+
+
+def _count(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+
+
+def _json_kind(v) -> str:
+    kinds = {list: "list", dict: "object", str: "string", bool: "boolean", int: "number", float: "number"}
+    return "null" if v is None else kinds.get(type(v), type(v).__name__)
+
+
+def _markers(arrays: dict, meta: dict, label: str) -> Markers:
+    """The markers of a checkpoint: one value per marker in every array, finite positions, unique ids."""
+    x, y, ids = arrays["x"], arrays["y"], arrays["ids"]
+    n = x.size
+    for key, arr in arrays.items():
+        if key not in ("meta", "config_toml") and arr.shape != (n,):
+            raise CheckpointError(f"{label} is damaged: member {key!r} has shape {arr.shape}, expected ({n},) "
+                                  f"(one value per marker, as x has)")
+    bad = ~(np.isfinite(x) & np.isfinite(y))
+    if bad.any():
+        raise CheckpointError(f"{label} is damaged: {int(bad.sum())} marker position(s) are not finite "
+                              f"(first marker {int(np.argmax(bad))})")
+    if n and (np.unique(ids).size != n or int(ids.max()) >= meta["next_id"] or int(ids.min()) < 0):
+        raise CheckpointError(f"{label} is damaged: its marker ids are not unique ids below its next id "
+                              f"{meta['next_id']}")
+    fields = {k.split(":", 1)[1]: v for k, v in arrays.items() if k.startswith("field:")}
+    try:
+        markers = Markers(x, y, fields, ids=ids)
+    except ValueError as exc:
+        raise CheckpointError(f"{label} is damaged: {exc}") from None
+    markers.next_id = meta["next_id"]
+    return markers
