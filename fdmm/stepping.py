@@ -39,6 +39,7 @@ from fdmm.config.evaluated import check_layout_predicates, check_temperature_bou
 from fdmm.fields import OPTIONAL_SOURCES, GridFields, interpolated_fields
 from fdmm.markers import Markers
 from fdmm.materials import MaterialTable
+from fdmm.memory import check_fits
 from fdmm.population import control_population
 from fdmm.stokes import StokesSolution, StokesSolver
 
@@ -103,6 +104,7 @@ class Model:
 
     def __init__(self, config: ModelConfig, markers: Markers | None = None, rng_state: dict | None = None):
         self.config = config
+        check_fits(config, markers)  # refuse a model too large for memory before allocating it
         self.grid = config.grid()
         self.materials = MaterialTable.from_config(config)
         self.interpolator = interpolators.create(config.interpolator.name, dict(config.interpolator.params))
