@@ -42,10 +42,24 @@ def _read_path(source: str | os.PathLike) -> tuple[str, str]:
         else:
             raise ConfigError([f"no model file {str(source)!r}{suggestion(str(source), models)}; built-in "
                                f"models: {', '.join(models) or 'none'}"])
+    if path.is_dir():
+        raise ConfigError(["is a folder, not a model file (a TOML file, or a built-in model name)"], str(path))
     try:
-        return path.read_text(encoding="utf-8"), str(path)
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError([f"cannot read model file: {exc}"], str(path)) from None
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError([f"cannot read model file: {exc.strerror or exc}"], str(path)) from None
+    return _decode(data, str(path)), str(path)
+
+
+def _decode(data: bytes, label: str) -> str:
+    """A model file's text: UTF-8 (TOML's encoding; a byte-order mark is dropped)."""
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise ConfigError(["is UTF-16 text; TOML files are UTF-8: save it as UTF-8"], label)
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ConfigError([f"is not UTF-8 text (byte 0x{data[exc.start]:02x} at position {exc.start}); a model "
+                           f"file is TOML text, not a binary file"], label) from None
 
 
 def _names_a_file(text: str) -> bool:
@@ -85,6 +99,27 @@ def read_source(source: str | os.PathLike | Mapping[str, Any]) -> tuple[dict[str
         return tomllib.loads(text), label
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError([f"TOML syntax error: {exc}"], label) from None
+    except RecursionError:  # the reader recurses once per level of nesting
+        raise ConfigError([f"arrays or tables are nested too deeply to read (a model nests at most "
+                           f"{MAX_NESTING} levels)"], label) from None
+
+
+#: Deepest nesting of tables and arrays a model may have (the schema's own deepest is 5 levels).
+MAX_NESTING = 32
+
+
+def _too_deep(raw: Any) -> str | None:
+    """The key path of the first value nested deeper than :data:`MAX_NESTING`, else None."""
+    stack = [(raw, "", 0)]
+    while stack:
+        value, path, depth = stack.pop()
+        if depth > MAX_NESTING:
+            return path or "(top)"
+        if isinstance(value, Mapping):
+            stack.extend((v, f"{path}.{k}" if path else str(k), depth + 1) for k, v in value.items())
+        elif isinstance(value, list):
+            stack.extend((v, f"{path}[{i}]", depth + 1) for i, v in enumerate(value))
+    return None
 
 
 def validation_context(raw: Mapping[str, Any], label: str | None) -> dict[str, Any]:
@@ -115,6 +150,10 @@ def validate(raw: Any, label: str | None = None) -> ModelConfig:
     """
     if not isinstance(raw, Mapping):
         raise ConfigError([f"a model must be a table, got {describe(raw)}"], label)
+    deep = _too_deep(raw)
+    if deep is not None:
+        raise ConfigError([f"{deep.split('[')[0]}: arrays or tables nested more than {MAX_NESTING} levels deep"],
+                          label)
     try:
         cfg = ModelConfig.model_validate(dict(raw), context=validation_context(raw, label))
     except ValidationError as exc:

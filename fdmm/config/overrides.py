@@ -33,6 +33,8 @@ def _parse_value(text: str) -> Any:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text
+    except RecursionError:  # the reader recurses once per level of nesting
+        raise _OverrideError("the value nests arrays or tables too deeply to read") from None
 
 
 def apply_overrides(config: Mapping[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
@@ -68,7 +70,8 @@ def apply_overrides(config: Mapping[str, Any], overrides: Iterable[str]) -> dict
         try:
             set_path(data, [p.strip() for p in key.strip().split(".")], _parse_value(text.strip()))
         except _OverrideError as exc:
-            errors.append(f"override {item!r}: {exc}")
+            shown = item if len(item) <= 80 else f"{item[:60]}...({len(item)} characters)"
+            errors.append(f"override {shown!r}: {exc}")
     if errors:
         raise ConfigError(errors)
     return data
