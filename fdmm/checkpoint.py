@@ -95,6 +95,34 @@ def load_checkpoint(path: str | os.PathLike) -> CheckpointState:
     ------
     CheckpointError
     """
+    archive, label = _open(path)
+    with archive:
+        arrays = _read_members(archive, label)
+    meta = _meta(arrays["meta"], label)
+    markers = _markers(arrays, meta, label)
+    return CheckpointState(_config_toml(arrays["config_toml"], label), meta["step"], float(meta["time"]),
+                           markers, meta["rng_state"], meta["rows"], meta["collections"])
+
+
+def checkpoint_model(path: str | os.PathLike) -> tuple[str, frozenset[str]]:
+    """The model file (TOML text) of a checkpoint and the names of its marker fields, markers unread.
+
+    Raises
+    ------
+    CheckpointError
+        As :func:`load_checkpoint` for the file and its model member.
+    """
+    archive, label = _open(path)
+    with archive:
+        names = {n[:-4] for n in archive.namelist() if n.endswith(".npy")}
+        if "config_toml" not in names:
+            raise CheckpointError(f"{label} is not an fdmm checkpoint: it has no 'config_toml' member")
+        arr = _read_array(archive, "config_toml.npy", "config_toml", *_KINDS["config_toml"], label)
+    return _config_toml(arr, label), frozenset(n.split(":", 1)[1] for n in names if n.startswith("field:"))
+
+
+def _open(path: str | os.PathLike) -> tuple[zipfile.ZipFile, str]:
+    """The checkpoint's archive and its label for messages."""
     p = Path(path)
     label = f"checkpoint {str(p)!r}"
     if p.is_dir():
@@ -103,17 +131,11 @@ def load_checkpoint(path: str | os.PathLike) -> CheckpointState:
     if not p.is_file():
         raise CheckpointError(f"{label} does not exist")
     try:
-        archive = zipfile.ZipFile(p)
+        return zipfile.ZipFile(p), label
     except (zipfile.BadZipFile, EOFError, ValueError):
         raise CheckpointError(f"{label} is not a checkpoint: {_what_it_is(p)}") from None
     except OSError as exc:
         raise CheckpointError(f"cannot read {label}: {exc.strerror or exc}") from None
-    with archive:
-        arrays = _read_members(archive, label)
-    meta = _meta(arrays["meta"], label)
-    markers = _markers(arrays, meta, label)
-    return CheckpointState(_config_toml(arrays["config_toml"], label), meta["step"], float(meta["time"]),
-                           markers, meta["rng_state"], meta["rows"], meta["collections"])
 
 
 def _what_it_is(p: Path) -> str:

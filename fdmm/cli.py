@@ -135,6 +135,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.restart:
         if args.model:
             raise CLIError("give either MODEL or --restart, not both (a checkpoint carries its model)")
+        _check_restart(args.restart, args.set)
         runner = Runner.from_checkpoint(args.restart, args.out, args.set, overwrite=args.overwrite)
         if runner.regrid_report is not None:
             g = runner.model.grid
@@ -145,7 +146,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         cfg = load_model(args.model or "falling-block", overrides=args.set or None)
         out = args.out or cfg.output.directory or "out"
         runner = Runner(Model(cfg), out, overwrite=args.overwrite)
-    summary = runner.run(steps=args.steps, end_time=end_time, quiet=args.quiet)
+    try:
+        summary = runner.run(steps=args.steps, end_time=end_time, quiet=args.quiet)
+    except RuntimeError as exc:  # a failed solve: say first when the model's viscosities are the cause
+        note = _viscosity_note(runner.model)
+        if not note:
+            raise
+        raise type(exc)(f"{note}; {exc}") from exc
     m = runner.model
     units = m.config.units
     scale, unit = (units.time_scale, f" {units.time}") if units.si else (1.0, "")
@@ -154,6 +161,52 @@ def _cmd_run(args: argparse.Namespace) -> int:
           f"({summary.reason}); output in {summary.out}/ (open fields.pvd / markers.pvd in ParaView); "
           f"checkpoint {summary.last_checkpoint.name if summary.last_checkpoint else '-'}")
     return 128 + (summary.signal or signal.SIGINT) if summary.interrupted else 0  # 130 Ctrl-C, 143 SIGTERM
+
+
+def _check_restart(path: str, overrides: list[str]) -> None:
+    """Refuse a restart whose model (with ``--set``) needs a marker temperature the checkpoint lacks.
+
+    A checkpoint of a model without temperature has markers that have moved since t = 0; the
+    model's initial temperature describes t = 0, so giving it to the moved markers would be a
+    temperature that no run ever had. Such a model is started anew instead.
+    """
+    from fdmm.checkpoint import checkpoint_model
+    from fdmm.config import ConfigError, load_model
+    from fdmm.materials import MaterialTable
+
+    toml, fields = checkpoint_model(path)
+    try:
+        cfg = load_model(toml, overrides=overrides or None)
+    except ConfigError as exc:
+        raise ConfigError(exc.errors, f"of checkpoint {path!r}") from None
+    needs = bool(cfg.physics.energy) or MaterialTable.from_config(cfg).needs_temperature()
+    if needs and "T" not in fields:
+        why = "physics.energy = true" if cfg.physics.energy else "a temperature-dependent material law"
+        raise CLIError(f"checkpoint {path!r} is of a model without temperature (its markers carry no T), and "
+                       f"{why} needs one: the model's initial temperature holds at t = 0, not for markers "
+                       f"that have moved since; start a new run with the setting instead of restarting")
+
+
+def _viscosity_note(model) -> str:
+    """When the materials' viscosities span more than double precision resolves, that span, naming them."""
+    import numpy as np
+
+    try:  # a note for the message of a failure: it must never raise itself
+        phase = model.markers.fields["phase"]
+        eta = model.materials.evaluate_property("viscosity", phase, model.markers.fields.get("T"))
+        lo, hi = int(np.argmin(eta)), int(np.argmax(eta))
+        digits = math.log10(float(eta[hi])) - math.log10(float(eta[lo]))  # the ratio may overflow
+    except Exception:  # noqa: BLE001
+        return ""
+    limit = 1 / np.finfo(float).eps
+    if not digits > math.log10(limit):
+        return ""
+    names = model.materials.names
+    unit = " Pa s" if model.config.units.si else ""
+    return (f"the materials' viscosities span {float(eta[lo]):.3g}{unit} (materials.{names[phase[lo]]}.viscosity) "
+            f"to {float(eta[hi]):.3g}{unit} (materials.{names[phase[hi]]}.viscosity), a ratio of 1e{digits:.0f}: "
+            f"beyond 1/eps = {limit:.2g} the smaller viscosity is lost in round-off beside the larger, so no "
+            f"solver resolves the flow; keep the viscosities of a model within that ratio")
 
 
 def _cmd_crosscheck(args: argparse.Namespace) -> int:
@@ -365,7 +418,7 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into a reader that stopped early (``fdmm run --list | head``)
         sys.stderr.close()  # nothing more can be said; keep Python from reporting the closed pipe at exit
         return 1
-    except (CLIError, ValueError, RuntimeError, OSError) as exc:
+    except (CLIError, ValueError, RuntimeError, OSError, MemoryError) as exc:
         if args.debug:
             raise
         print(f"fdmm: {_describe_failure(exc)}", file=sys.stderr)
@@ -377,6 +430,9 @@ def _describe_failure(exc: Exception) -> str:
     file-system errors name the path."""
     if isinstance(exc, (CLIError, ValueError)):
         return f"error: {exc}"
+    if isinstance(exc, MemoryError):
+        return (f"error: out of memory ({exc or 'an allocation failed'}); use a coarser grid or fewer markers "
+                f"per cell (run again with --debug for the traceback)")
     if isinstance(exc, OSError):
         where = f": {exc.filename}" if exc.filename else ""
         return f"error: {exc.strerror or exc}{where} (run again with --debug for the traceback)"
