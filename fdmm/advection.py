@@ -165,7 +165,7 @@ class MarkerAdvector:
             Time step (finite, >= 0).
         """
         if not (np.isfinite(dt) and dt >= 0):
-            raise ValueError(f"time step must be finite and >= 0, got {dt!r}")
+            raise ValueError(f"time step must be finite and >= 0, got {float(dt)!r}")
         if x.dtype != np.float64 or y.dtype != np.float64 or not (x.flags.c_contiguous and y.flags.c_contiguous):
             raise ValueError("marker coordinates must be contiguous float64 arrays (they are updated in place)")
         vx, vy = _check_velocity(self.grid, vx, vy)

@@ -298,7 +298,7 @@ class TemperatureBC:
         if not np.all(np.isfinite(out)):
             i = int(np.flatnonzero(~np.isfinite(out))[0])
             raise BoundaryConditionError(f"temperature boundary {where} ({self.kind}) value is not finite at "
-                                         f"(x={x.flat[i]!r}, y={y.flat[i]!r}): {out.flat[i]!r}")
+                                         f"(x={float(x.flat[i])!r}, y={float(y.flat[i])!r}): {float(out.flat[i])!r}")
         return out
 
 

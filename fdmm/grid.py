@@ -225,10 +225,10 @@ def as_field(grid: Grid, name: str, arr: Any, location: str, positive: bool = Fa
     bad = ~np.isfinite(a)
     if bad.any():
         iy, ix = np.argwhere(bad)[0]
-        raise error(f"{name} is not finite at {location} index (ix={ix}, iy={iy}): {a[iy, ix]!r}; "
+        raise error(f"{name} is not finite at {location} index (ix={ix}, iy={iy}): {float(a[iy, ix])!r}; "
                     "it must be a finite number everywhere")
     if positive and (a <= 0).any():
         iy, ix = np.argwhere(a <= 0)[0]
-        raise error(f"{name} must be positive, got {a[iy, ix]!r} at {location} index (ix={ix}, iy={iy}); "
+        raise error(f"{name} must be positive, got {float(a[iy, ix])!r} at {location} index (ix={ix}, iy={iy}); "
                     "allowed: finite values > 0")
     return a

@@ -112,7 +112,7 @@ class Law:
                 return "needs the temperature, none was given"
             bad = ~np.isfinite(T)
             if bad.any():
-                return f"temperature is not finite at {int(bad.sum())} markers (e.g. {T[bad][0]!r})"
+                return f"temperature is not finite at {int(bad.sum())} markers (e.g. {float(T[bad][0])!r})"
         if self.uses_pressure:
             if P is None:
                 return "needs the pressure (activation volume V is non-zero), none was given"

@@ -182,7 +182,7 @@ def build_cell_index(x: np.ndarray, y: np.ndarray, grid: Grid, refine: int = 2) 
     if bad:
         first = int(np.flatnonzero(~(np.isfinite(x) & np.isfinite(y)))[0])
         raise MarkerError(f"{bad} marker position(s) are not finite; first is marker {first} "
-                          f"at ({x[first]!r}, {y[first]!r})")
+                          f"at ({float(x[first])!r}, {float(y[first])!r})")
     order = np.empty(n, dtype=np.int64)
     cell_start = np.empty(nbins + 1, dtype=np.int64)
     nchunks = max(1, min(numba.get_num_threads(), max(1, n // 65536)))

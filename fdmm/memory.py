@@ -77,9 +77,9 @@ class MemoryEstimate:
         return self.grid + self.stokes_matrix + self.stokes_factor + self.energy_factor + self.markers
 
     def parts(self) -> str:
-        """The largest parts, for a message: ``"Stokes factorisation 3.9 GiB, markers 0.6 GiB, ..."``."""
+        """The largest parts, for a message: ``"Stokes factorisation 3.59 GiB, markers 703 MiB, ..."``."""
         named = [("Stokes factorisation", self.stokes_factor), ("Stokes matrix", self.stokes_matrix),
-                 ("energy factorisation", self.energy_factor), (f"{self.markers_count:,} markers", self.markers),
+                 ("energy factorisation", self.energy_factor), ("markers", self.markers),
                  ("grid fields", self.grid)]
         return ", ".join(f"{name} {format_bytes(b)}" for name, b in sorted(named, key=lambda p: -p[1]) if b)
 

@@ -217,10 +217,10 @@ class Interpolator:
         if _kernels.nonfinite_probe(v) != 0.0:
             bad = np.flatnonzero(~np.isfinite(v))
             raise InterpolatorError(f"{bad.size} marker value(s) are not finite; first is marker {int(bad[0])} "
-                                    f"(value {v[bad[0]]!r})")
+                                    f"(value {float(v[bad[0]])!r})")
         if averaging != "arithmetic" and not v.min() > 0.0:
             first = int(np.argmin(v))
-            raise InterpolatorError(f"{averaging} averaging needs positive values; marker {first} has {v[first]!r}")
+            raise InterpolatorError(f"{averaging} averaging needs positive values; marker {first} has {float(v[first])!r}")
         return v
 
     @staticmethod

@@ -122,7 +122,7 @@ def _check_symmetric(A: sp.csr_matrix, rtol: float = 1e-12) -> None:
         i, j = int(coo.row[k]), int(coo.col[k])
         raise SolverError(
             f"matrix is not symmetric although symmetric=True: {excess.nnz} entries differ "
-            f"from their transpose, e.g. A[{i},{j}]={A[i, j]!r} vs A[{j},{i}]={A[j, i]!r} "
+            f"from their transpose, e.g. A[{i},{j}]={float(A[i, j])!r} vs A[{j},{i}]={float(A[j, i])!r} "
             "(pass the full matrix, not a triangle; use symmetric=False for "
             "non-symmetric systems)"
         )
