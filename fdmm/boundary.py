@@ -172,7 +172,10 @@ class SideBC:
         out = np.broadcast_to(np.asarray(v(x, np.asarray(y, dtype=float)) if callable(v) else v, dtype=float),
                               x.shape).copy()
         if not np.all(np.isfinite(out)):
-            raise BoundaryConditionError(f"prescribed {component} is not finite at some boundary points")
+            i = int(np.flatnonzero(~np.isfinite(out))[0])
+            raise BoundaryConditionError(f"prescribed {component} is not finite at {int((~np.isfinite(out)).sum())} "
+                                         f"of {out.size} boundary points, first at (x, y) = ({float(x.flat[i]):g}, "
+                                         f"{float(np.broadcast_to(y, x.shape).flat[i]):g}): {float(out.flat[i])!r}")
         return out
 
     @property

@@ -414,15 +414,25 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        if args.command == "run":  # every field and solution is checked for non-finite values, which raise
+            with np_errstate():
+                return args.func(args)
         return args.func(args)
     except BrokenPipeError:  # output piped into a reader that stopped early (``fdmm run --list | head``)
         sys.stderr.close()  # nothing more can be said; keep Python from reporting the closed pipe at exit
         return 1
-    except (CLIError, ValueError, RuntimeError, OSError, MemoryError) as exc:
+    except (CLIError, ValueError, RuntimeError, OSError, MemoryError, ArithmeticError) as exc:
         if args.debug:
             raise
         print(f"fdmm: {_describe_failure(exc)}", file=sys.stderr)
         return 2 if isinstance(exc, (CLIError, ValueError)) else 1
+
+
+def np_errstate():
+    """numpy's floating-point warnings off: a run's checks turn a non-finite value into one error line."""
+    import numpy as np
+
+    return np.errstate(all="ignore")
 
 
 def _describe_failure(exc: Exception) -> str:

@@ -28,6 +28,10 @@ from fdmm.spelling import suggestion
 RESERVED_NAMES: tuple[str, ...] = ("x", "y", "t", *BUILTIN_CONSTANTS, *FUNCTIONS)
 
 
+#: Smallest and largest cell size (model length units): 1/h^2 and h^2 stay finite, normal doubles.
+CELL_SIZE = (1e-100, 1e100)
+
+
 def constant_problem(key: str, value: Any) -> str | None:
     """What is wrong with the constant ``key = value``, or ``None``."""
     if not key.isidentifier():
@@ -111,6 +115,19 @@ class ModelConfig(Section):
     solver: section(SolverConfig) = Field(None, validate_default=True, description="Linear solver.")
 
     _source: str | None = PrivateAttr(None)
+
+    @model_validator(mode="after")
+    def _cell_size(self) -> "ModelConfig":
+        """A cell's width and height, their squares and inverse squares must be finite doubles."""
+        d = self.domain
+        found = [(f"domain.{hi}", f"the cell {what} ({hi} - {lo}) / ({n} - 1) = {h:.3g} is outside "
+                  f"[{CELL_SIZE[0]:g}, {CELL_SIZE[1]:g}]: the discretisation divides by its square")
+                 for what, lo, hi, n, h in (("width", "x0", "x1", "nx", (d.x1 - d.x0) / (d.nx - 1)),
+                                             ("height", "y0", "y1", "ny", (d.y1 - d.y0) / (d.ny - 1)))
+                 if not CELL_SIZE[0] <= h <= CELL_SIZE[1]]
+        if found:
+            raise problems(found)
+        return self
 
     @model_validator(mode="after")
     def _gravity_from_rayleigh(self) -> "ModelConfig":
