@@ -114,9 +114,7 @@ def checkpoint_model(path: str | os.PathLike) -> tuple[str, frozenset[str]]:
     """
     archive, label = _open(path)
     with archive:
-        names = {n[:-4] for n in archive.namelist() if n.endswith(".npy")}
-        if "config_toml" not in names:
-            raise CheckpointError(f"{label} is not an fdmm checkpoint: it has no 'config_toml' member")
+        names = _member_names(archive, label)
         arr = _read_array(archive, "config_toml.npy", "config_toml", *_KINDS["config_toml"], label)
     return _config_toml(arr, label), frozenset(n.split(":", 1)[1] for n in names if n.startswith("field:"))
 
@@ -157,6 +155,17 @@ def _what_it_is(p: Path) -> str:
 
 def _read_members(archive: zipfile.ZipFile, label: str) -> dict[str, np.ndarray]:
     """Every ``.npy`` member that a checkpoint has, each checked against its kind (see ``_KINDS``)."""
+    names = _member_names(archive, label)
+    out = {}
+    for key, member in names.items():
+        if key in _KINDS or key.startswith("field:"):
+            kinds, what = _KINDS.get(key, ("biuf", "a marker field"))
+            out[key] = _read_array(archive, member, key, kinds, what, label)
+    return out
+
+
+def _member_names(archive: zipfile.ZipFile, label: str) -> dict[str, str]:
+    """The archive's ``.npy`` members (key -> member name); refused unless every one of ``_KINDS`` is there."""
     names = {n[:-4]: n for n in archive.namelist() if n.endswith(".npy")}
     missing = [k for k in _KINDS if k not in names]
     if "meta" in missing or "config_toml" in missing:
@@ -165,12 +174,7 @@ def _read_members(archive: zipfile.ZipFile, label: str) -> dict[str, np.ndarray]
         raise CheckpointError(f"{label} is not an fdmm checkpoint: it has no {absent} member (it holds: {held})")
     if missing:
         raise CheckpointError(f"{label} is damaged: member {missing[0]!r} ({_KINDS[missing[0]][1]}) is missing")
-    out = {}
-    for key, member in names.items():
-        if key in _KINDS or key.startswith("field:"):
-            kinds, what = _KINDS.get(key, ("biuf", "a marker field"))
-            out[key] = _read_array(archive, member, key, kinds, what, label)
-    return out
+    return names
 
 
 #: Members every checkpoint has: dtype kinds allowed and what each holds (for messages).

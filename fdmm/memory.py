@@ -14,20 +14,22 @@ part                       rule                measured
 grid fields                60 float64 a node   (small beside the rest)
 Stokes matrix              300 bytes an        about 9 nonzeros a row, held as triplets
                            unknown             (20 bytes) and CSR (12 bytes) while assembled
-Stokes factorisation       8 n log2(n)         SuperLU's factor nonzeros / (n log2 n): 8.3 at
-                           nonzeros of 12      n = 7.4e3 unknowns (51 x 51 nodes), 9.8 at
-                           bytes               3.0e4, 11.5 at 1.2e5, 12.7 at 2.7e5 (301 x 301);
-                                               nested dissection (PARDISO) fills less
+Stokes factorisation       7 n log2(n)         SuperLU's factor nonzeros / (n log2 n): 7.4 at
+                           nonzeros of 12      n = 4.9e3 unknowns (41 x 41 nodes), 8.3 at
+                           bytes               7.4e3 (51 x 51), 9.8 at
+                                               3.0e4, 11.5 at 1.2e5, 12.7 at 2.7e5 (301 x 301);
+                                               PARDISO (nested dissection) not measured
 energy factorisation       the same rule, n =  (thermal models only)
                            the cells
 markers                    9 float64 a marker  1e6 markers, 21 x 21 nodes: 70 bytes a marker
                            (25 when thermal)   over one step (200 bytes when thermal)
 =========================  ==================  ==============================================
 
-At 301 x 301 nodes with 16 markers per cell the estimate is 0.65 GiB against a measured peak
+At 301 x 301 nodes with 16 markers per cell the estimate is 0.6 GiB against a measured peak
 of 1.2 GiB (0.13 GiB of it the interpreter and libraries); at 801 x 801 nodes with 16 markers
-per cell it is 5.1 GiB (7.4 GiB thermal), so such a model is not refused on a 24 GiB machine. The threshold is the memory available (``MemAvailable`` of
-``/proc/meminfo``, else ``SC_AVPHYS_PAGES``): a model whose lower bound exceeds it cannot run.
+per cell it is 4.65 GiB (6.8 GiB thermal), so such a model is not refused on a 24 GiB machine.
+The threshold is the memory available (``MemAvailable`` of ``/proc/meminfo``, else
+``SC_AVPHYS_PAGES``): a model whose lower bound exceeds it cannot run.
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ GRID_VALUES_PER_NODE = 60
 #: Bytes per Stokes unknown while the matrix is assembled (triplets and CSR of ~9 nonzeros a row).
 MATRIX_BYTES_PER_UNKNOWN = 300
 #: Factor nonzeros per unknown and per log2(unknowns): the least measured with SuperLU (module docstring).
-FILL_PER_LOG2 = 8.0
+FILL_PER_LOG2 = 7.0
 #: Bytes per factor nonzero (a float64 value and an int32 index).
 FACTOR_BYTES_PER_NONZERO = 12
 #: float64 values per marker during a step: mechanical and thermal models (module docstring).
@@ -77,7 +79,7 @@ class MemoryEstimate:
         return self.grid + self.stokes_matrix + self.stokes_factor + self.energy_factor + self.markers
 
     def parts(self) -> str:
-        """The largest parts, for a message: ``"Stokes factorisation 3.59 GiB, markers 703 MiB, ..."``."""
+        """The largest parts, for a message: ``"Stokes factorisation 3.14 GiB, markers 703 MiB, ..."``."""
         named = [("Stokes factorisation", self.stokes_factor), ("Stokes matrix", self.stokes_matrix),
                  ("energy factorisation", self.energy_factor), ("markers", self.markers),
                  ("grid fields", self.grid)]

@@ -2,6 +2,15 @@
 
 from reliability import Case, run_args
 
+DEEP_ARRAY = "a = " + "[" * 1000 + "]" * 1000 + "\n"
+DEEP_TABLE = "a = " + "{b = " * 1000 + "1" + "}" * 1000 + "\n"
+UTF16 = "[domain]\nnx = 11\n".encode("utf-16")
+BINARY = bytes(range(128, 256)) * 4
+
+
+def _no_runtime_warning(tmp, output: str) -> None:
+    assert "RuntimeWarning" not in output, output
+
 CASES = [
     Case("misspelt-keys", "three misspelt names in one file: `sph-cubc`, `h_factr`, `viscosty`",
          ["run", "{tmp}/typos.toml", "--out", "{tmp}/out"], 2,
@@ -17,6 +26,40 @@ CASES = [
     Case("layout-predicate-nan", "a layout predicate that is NaN in part of the domain (`sqrt(x - 250e3) > 100`)",
          run_args("falling-block", "layout=[{shape='expression', material='block', where='sqrt(x - 250e3) > 100'}]"),
          2, ["layout[0].where", "is not finite at", "first at (x, y)"]),
+    Case("deep-array", "a model file with an array nested 1000 deep (`a = [[[[...]]]]`)",
+         ["run", "{tmp}/deep.toml", "--out", "{tmp}/out"], 2,
+         ["model", "deep.toml", "nested too deeply to read"], files={"deep.toml": DEEP_ARRAY}),
+    Case("deep-inline-table", "a model file with inline tables nested 1000 deep",
+         ["run", "{tmp}/deep.toml", "--out", "{tmp}/out"], 2,
+         ["model", "deep.toml", "nested too deeply to read"], files={"deep.toml": DEEP_TABLE}),
+    Case("deep-set", "`--set` with a value nested 1000 deep",
+         run_args("falling-block", "domain.nx=" + "[" * 1000 + "]" * 1000), 2, ["override 'domain.nx=[[[", "(2010 characters)", "nests arrays or tables too deeply"]),
+    Case("model-folder", "a folder given as the model file", ["run", "{tmp}/models", "--out", "{tmp}/out"], 2,
+         ["models: is a folder, not a model file"], files={"models/a.toml": ""}),
+    Case("model-binary", "a binary file given as the model file", ["run", "{tmp}/model.toml", "--out", "{tmp}/out"], 2,
+         ["model.toml: is not UTF-8 text (byte 0x80 at position 0)"], files={"model.toml": BINARY}),
+    Case("model-utf16", "a model file saved as UTF-16", ["run", "{tmp}/model.toml", "--out", "{tmp}/out"], 2,
+         ["model.toml: is UTF-16 text; TOML files are UTF-8"], files={"model.toml": UTF16}),
+    Case("duplicate-key", "a key given twice in one table", ["run", "{tmp}/model.toml", "--out", "{tmp}/out"], 2,
+         ["model.toml: TOML syntax error: Cannot overwrite a value (at line 3"],
+         files={"model.toml": "[domain]\nnx = 11\nnx = 21\n"}),
+    Case("set-wrong-type", "`--set domain.nx=eleven`", run_args("falling-block", "domain.nx=eleven"), 2,
+         ["domain.nx: must be an integer, got \"eleven\" (a string)"]),
+    Case("grid-too-large", "a grid too large for memory (`domain.nx = 10000000`)",
+         run_args("falling-block", "domain.nx=10000000", small=False), 2,
+         ["domain.nx x domain.ny = 10000000 x 51 nodes", "needs at least", "TiB", "available"]),
+    Case("markers-too-many", "a marker count too large for memory (`markers.per_cell = 100000000`, random layout)",
+         run_args("falling-block", "markers.layout=random", "markers.per_cell=100000000", small=False), 2,
+         ["250,000,000,000 markers", "markers.per_cell = 100000000", "needs at least", "available"]),
+    Case("cell-too-large", "a domain 1e300 m wide (its cells' squares overflow)",
+         run_args("falling-block", "domain.x1=1e300"), 2, ["domain.x1: the cell width", "outside [1e-100, 1e+100]"]),
+    Case("viscosity-tiny", "`materials.block.viscosity = 1e-300` beside a 1e21 Pa s mantle",
+         run_args("falling-block", "materials.block.viscosity=1e-300"), 1,
+         ["1e-300 Pa s (materials.block.viscosity)", "1e+21 Pa s (materials.mantle.viscosity)", "ratio of 1e321",
+          "1/eps"], check=_no_runtime_warning),
+    Case("velocity-nan-later", "a prescribed velocity that becomes NaN after the first step (`sqrt(1e13 - t)`)",
+         run_args("falling-block", "boundary.velocity.top={kind='velocity', vx='sqrt(1e13 - t) * 1e-17', vy=0}",
+                  steps=3), 2, ["boundary.velocity.top.vx", "is not finite at 21 of 21 points", "(t = "]),
     Case("output-directory-absolute", "`output.directory` in a model file naming an absolute path",
          ["run", "falling-block", "--steps", "1", "--set", "output.directory=/tmp/elsewhere"], 2,
          ["output.directory", "relative"]),
