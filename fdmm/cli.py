@@ -132,7 +132,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.out is not None and not args.out.strip():
         raise CLIError("--out must name a folder")
     end_time = _end_time(args.end_time) if args.end_time is not None else None
-    if args.restart:
+    if args.restart is not None:
+        if not args.restart.strip():
+            raise CLIError("--restart must name a checkpoint file (checkpoint_<step>.npz)")
         if args.model:
             raise CLIError("give either MODEL or --restart, not both (a checkpoint carries its model)")
         _check_restart(args.restart, args.set)

@@ -151,7 +151,8 @@ def check_fits(config, markers=None, available: int | None = None) -> MemoryEsti
     config : fdmm.config.ModelConfig
         The model (its ``[domain]`` grid, ``markers.per_cell`` and ``physics.energy``).
     markers : sized, optional
-        The markers it starts from (a restart); default: ``markers.per_cell`` in every cell.
+        The markers it starts from (a restart: at least ``markers.min_per_cell`` in every cell
+        after the refill); default: ``markers.per_cell`` in every cell.
     available : int, optional
         Bytes available (default :func:`available_bytes`; unknown: nothing is refused).
 
@@ -165,7 +166,9 @@ def check_fits(config, markers=None, available: int | None = None) -> MemoryEsti
         Naming the grid, the markers, the estimate by part and the memory available.
     """
     d = config.domain
-    count = len(markers) if markers is not None else (d.nx - 1) * (d.ny - 1) * config.markers.per_cell
+    cells = (d.nx - 1) * (d.ny - 1)
+    # a restart carries its markers; on a finer grid population control fills each cell to its minimum
+    count = cells * config.markers.per_cell if markers is None else max(len(markers), cells * config.markers.limits[0])
     est = estimate(d.nx, d.ny, count, bool(config.physics.energy))
     have = available_bytes() if available is None else available
     if have is not None and est.total > have:

@@ -53,6 +53,8 @@ def _read_path(source: str | os.PathLike) -> tuple[str, str]:
 
 def _decode(data: bytes, label: str) -> str:
     """A model file's text: UTF-8 (TOML's encoding; a byte-order mark is dropped)."""
+    if data.startswith(b"PK") and label.endswith(".npz"):
+        raise ConfigError([f"is a checkpoint, not a model file: continue it with fdmm run --restart {label}"], label)
     if data.startswith((b"\xff\xfe", b"\xfe\xff")):
         raise ConfigError(["is UTF-16 text; TOML files are UTF-8: save it as UTF-8"], label)
     try:

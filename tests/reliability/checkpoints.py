@@ -118,6 +118,8 @@ CASES = [
     Case("missing-rng-state", "checkpoint metadata without the random generator state", _restart(), 2,
          ["damaged.npz", "random generator state is not a PCG64 state"],
          prepare=_with_meta(lambda meta: {k: v for k, v in meta.items() if k != "rng_state"})),
+    Case("restart-empty-name", "`--restart \"\"` (it ran the default model)", ["run", "--restart", ""], 2,
+         ["--restart must name a checkpoint file"]),
     Case("energy-on-mechanical", "`--restart` of a mechanical run with `--set physics.energy=true`",
          _restart("first/checkpoint_000002.npz", "--set", "physics.energy=true"), 2,
          ["checkpoint_000002.npz", "model without temperature", "start a new run"],
