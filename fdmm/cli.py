@@ -417,7 +417,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         if args.command == "run":  # every field and solution is checked for non-finite values, which raise
-            with np_errstate():
+            with _np_errstate():
                 return args.func(args)
         return args.func(args)
     except BrokenPipeError:  # output piped into a reader that stopped early (``fdmm run --list | head``)
@@ -430,7 +430,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2 if isinstance(exc, (CLIError, ValueError)) else 1
 
 
-def np_errstate():
+def _np_errstate():
     """numpy's floating-point warnings off: a run's checks turn a non-finite value into one error line."""
     import numpy as np
 

@@ -1,11 +1,16 @@
 """Bad model files and bad ``--set`` values."""
 
-from reliability import Case, run_args
+from reliability import Case, run_args, run_case
 
 DEEP_ARRAY = "a = " + "[" * 1000 + "]" * 1000 + "\n"
 DEEP_TABLE = "a = " + "{b = " * 1000 + "1" + "}" * 1000 + "\n"
 UTF16 = "[domain]\nnx = 11\n".encode("utf-16")
 BINARY = bytes(range(128, 256)) * 4
+
+
+def _deep_set(tmp):
+    """The command line of the row (too long for the page)."""
+    return run_case(Case("deep-set", "", run_args("falling-block", "domain.nx=" + "[" * 1000 + "]" * 1000)), tmp)
 
 
 def _no_runtime_warning(tmp, output: str) -> None:
@@ -32,8 +37,9 @@ CASES = [
     Case("deep-inline-table", "a model file with inline tables nested 1000 deep",
          ["run", "{tmp}/deep.toml", "--out", "{tmp}/out"], 2,
          ["model", "deep.toml", "nested too deeply to read"], files={"deep.toml": DEEP_TABLE}),
-    Case("deep-set", "`--set` with a value nested 1000 deep",
-         run_args("falling-block", "domain.nx=" + "[" * 1000 + "]" * 1000), 2, ["override 'domain.nx=[[[", "(2010 characters)", "nests arrays or tables too deeply"]),
+    Case("deep-set", "`fdmm run falling-block --set domain.nx=[[[[...]]]]`, the value nested 1000 deep",
+         run=_deep_set, exit=2,
+         words=["override 'domain.nx=[[[", "(2010 characters)", "nests arrays or tables too deeply"]),
     Case("model-folder", "a folder given as the model file", ["run", "{tmp}/models", "--out", "{tmp}/out"], 2,
          ["models: is a folder, not a model file"], files={"models/a.toml": ""}),
     Case("model-binary", "a binary file given as the model file", ["run", "{tmp}/model.toml", "--out", "{tmp}/out"], 2,
