@@ -37,6 +37,29 @@ def _positive_int(text: str) -> int:
     return v
 
 
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return v
+
+
+def _count(least: int):
+    """An argparse type: a whole number >= ``least``."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if v < least:
+            raise argparse.ArgumentTypeError(f"expected a whole number >= {least}, got {v}")
+        return v
+    return parse
+
+
 def _format_table(results: list[dict]) -> str:
     head = f"{'case':<7} {'nx':>5} {'ny':>5}  {'field':<3} {'L1':>11} {'L2':>11} {'Linf':>11}   {'residual':>9}  {'solve s':>7}"
     lines = [head, "-" * len(head)]
@@ -298,15 +321,15 @@ def _add_verify(sub) -> None:
     v.add_argument("case", nargs="*", help=f"{', '.join(cases.available())} (default: all)")
     v.add_argument("--nx", type=_positive_int, default=101, help="basic nodes in x (default 101)")
     v.add_argument("--ny", type=_positive_int, default=None, help="basic nodes in y (default: nx)")
-    v.add_argument("--radius", type=float, default=None,
+    v.add_argument("--radius", type=_positive_float, default=None,
                    help=f"inclusion radius of the cases that have one ({_with_param('radius')})")
     v.add_argument("--sampling", default="harmonic", choices=["harmonic", "arithmetic", "geometric", "point"],
                    help="how viscosity is put on the grid: control-volume mean (default harmonic) or point values")
     v.add_argument("--interpolator", default=None,
                    help="carry the properties on markers and move them to the grid with this scheme "
                    "(see fdmm interpolators); default: define them directly on the grid")
-    v.add_argument("--markers-per-cell", type=int, default=16, help="markers in each cell, in total (default 16)")
-    v.add_argument("--seed", type=int, default=0, help="marker seeding seed (default 0)")
+    v.add_argument("--markers-per-cell", type=_count(1), default=16, help="markers in each cell, in total (default 16)")
+    v.add_argument("--seed", type=_count(0), default=0, help="marker seeding seed (default 0)")
     v.add_argument("--layout", default="random", choices=["regular", "jittered", "random"],
                    help="marker layout (default random)")
     v.add_argument("--averaging", default="harmonic", choices=["arithmetic", "harmonic", "geometric"],
@@ -351,7 +374,7 @@ def _add_crosscheck(sub) -> None:
     c.add_argument("--fe", choices=list(fe.BACKENDS), default="skfem")
     c.add_argument("--nx", type=_positive_int, default=101, help="FD basic nodes per side (default 101)")
     c.add_argument("--ne", type=int, default=None, help="FE cells per side (default (nx - 1) / 2)")
-    c.add_argument("--radius", type=float, default=None, help="inclusion radius (SolVI)")
+    c.add_argument("--radius", type=_positive_float, default=None, help="inclusion radius (SolVI)")
     c.add_argument("--non-conforming", action="store_true", help="do not fit the FE mesh to the interface")
     c.add_argument("--json", action="store_true")
     c.set_defaults(func=_cmd_crosscheck)
@@ -377,7 +400,7 @@ def _add_report(sub) -> None:
                     "scheme; --quick: mic sph-cubic mls)")
     rp.add_argument("--cases", nargs="+", default=None, metavar="CASE",
                     help=f"case variants or registry names (default: all: {' '.join(v.key for v in case_variants())})")
-    rp.add_argument("--markers-per-cell", type=int, default=None,
+    rp.add_argument("--markers-per-cell", type=_count(1), default=None,
                     help="markers per cell (default 25, about 1 million at 201 nodes; --quick: 9)")
     rp.add_argument("--fe", nargs="+", default=None, choices=[*fe.BACKENDS, "none"],
                     help="finite-element backends (default: skfem fenicsx, each where available; none: skip FE)")
@@ -448,6 +471,9 @@ def _describe_failure(exc: Exception) -> str:
     if isinstance(exc, OSError):
         where = f": {exc.filename}" if exc.filename else ""
         return f"error: {exc.strerror or exc}{where} (run again with --debug for the traceback)"
+    if isinstance(exc, ArithmeticError):
+        return f"solver error: a computation failed ({exc.args[-1] if exc.args else type(exc).__name__}); is an input " \
+               f"far outside its usual range? (run again with --debug for the traceback)"
     return f"solver error: {exc}"
 
 
