@@ -37,6 +37,29 @@ def _positive_int(text: str) -> int:
     return v
 
 
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return v
+
+
+def _count(least: int):
+    """An argparse type: a whole number >= ``least``."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if v < least:
+            raise argparse.ArgumentTypeError(f"expected a whole number >= {least}, got {v}")
+        return v
+    return parse
+
+
 def _format_table(results: list[dict]) -> str:
     head = f"{'case':<7} {'nx':>5} {'ny':>5}  {'field':<3} {'L1':>11} {'L2':>11} {'Linf':>11}   {'residual':>9}  {'solve s':>7}"
     lines = [head, "-" * len(head)]
@@ -132,9 +155,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.out is not None and not args.out.strip():
         raise CLIError("--out must name a folder")
     end_time = _end_time(args.end_time) if args.end_time is not None else None
-    if args.restart:
+    if args.restart is not None:
+        if not args.restart.strip():
+            raise CLIError("--restart must name a checkpoint file (checkpoint_<step>.npz)")
         if args.model:
             raise CLIError("give either MODEL or --restart, not both (a checkpoint carries its model)")
+        _check_restart(args.restart, args.set)
         runner = Runner.from_checkpoint(args.restart, args.out, args.set, overwrite=args.overwrite)
         if runner.regrid_report is not None:
             g = runner.model.grid
@@ -145,7 +171,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         cfg = load_model(args.model or "falling-block", overrides=args.set or None)
         out = args.out or cfg.output.directory or "out"
         runner = Runner(Model(cfg), out, overwrite=args.overwrite)
-    summary = runner.run(steps=args.steps, end_time=end_time, quiet=args.quiet)
+    try:
+        summary = runner.run(steps=args.steps, end_time=end_time, quiet=args.quiet)
+    except RuntimeError as exc:  # a failed solve: say first when the model's viscosities are the cause
+        note = _viscosity_note(runner.model)
+        if not note:
+            raise
+        raise type(exc)(f"{note}; {exc}") from exc
     m = runner.model
     units = m.config.units
     scale, unit = (units.time_scale, f" {units.time}") if units.si else (1.0, "")
@@ -154,6 +186,52 @@ def _cmd_run(args: argparse.Namespace) -> int:
           f"({summary.reason}); output in {summary.out}/ (open fields.pvd / markers.pvd in ParaView); "
           f"checkpoint {summary.last_checkpoint.name if summary.last_checkpoint else '-'}")
     return 128 + (summary.signal or signal.SIGINT) if summary.interrupted else 0  # 130 Ctrl-C, 143 SIGTERM
+
+
+def _check_restart(path: str, overrides: list[str]) -> None:
+    """Refuse a restart whose model (with ``--set``) needs a marker temperature the checkpoint lacks.
+
+    A checkpoint of a model without temperature has markers that have moved since t = 0; the
+    model's initial temperature describes t = 0, so giving it to the moved markers would be a
+    temperature that no run ever had. Such a model is started anew instead.
+    """
+    from fdmm.checkpoint import checkpoint_model
+    from fdmm.config import ConfigError, load_model
+    from fdmm.materials import MaterialTable
+
+    toml, fields = checkpoint_model(path)
+    try:
+        cfg = load_model(toml, overrides=overrides or None)
+    except ConfigError as exc:
+        raise ConfigError(exc.errors, f"of checkpoint {path!r}") from None
+    needs = bool(cfg.physics.energy) or MaterialTable.from_config(cfg).needs_temperature()
+    if needs and "T" not in fields:
+        why = "physics.energy = true" if cfg.physics.energy else "a temperature-dependent material law"
+        raise CLIError(f"checkpoint {path!r} is of a model without temperature (its markers carry no T), and "
+                       f"{why} needs one: the model's initial temperature holds at t = 0, not for markers "
+                       f"that have moved since; start a new run with the setting instead of restarting")
+
+
+def _viscosity_note(model) -> str:
+    """When the materials' viscosities span more than double precision resolves, that span, naming them."""
+    import numpy as np
+
+    try:  # a note for the message of a failure: it must never raise itself
+        phase = model.markers.fields["phase"]
+        eta = model.materials.evaluate_property("viscosity", phase, model.markers.fields.get("T"))
+        lo, hi = int(np.argmin(eta)), int(np.argmax(eta))
+        digits = math.log10(float(eta[hi])) - math.log10(float(eta[lo]))  # the ratio may overflow
+    except Exception:  # noqa: BLE001
+        return ""
+    limit = 1 / np.finfo(float).eps
+    if not digits > math.log10(limit):
+        return ""
+    names = model.materials.names
+    unit = " Pa s" if model.config.units.si else ""
+    return (f"the materials' viscosities span {float(eta[lo]):.3g}{unit} (materials.{names[phase[lo]]}.viscosity) "
+            f"to {float(eta[hi]):.3g}{unit} (materials.{names[phase[hi]]}.viscosity), a ratio of 1e{digits:.0f}: "
+            f"beyond 1/eps = {limit:.2g} the smaller viscosity is lost in round-off beside the larger, so no "
+            f"solver resolves the flow; keep the viscosities of a model within that ratio")
 
 
 def _cmd_crosscheck(args: argparse.Namespace) -> int:
@@ -243,15 +321,15 @@ def _add_verify(sub) -> None:
     v.add_argument("case", nargs="*", help=f"{', '.join(cases.available())} (default: all)")
     v.add_argument("--nx", type=_positive_int, default=101, help="basic nodes in x (default 101)")
     v.add_argument("--ny", type=_positive_int, default=None, help="basic nodes in y (default: nx)")
-    v.add_argument("--radius", type=float, default=None,
+    v.add_argument("--radius", type=_positive_float, default=None,
                    help=f"inclusion radius of the cases that have one ({_with_param('radius')})")
     v.add_argument("--sampling", default="harmonic", choices=["harmonic", "arithmetic", "geometric", "point"],
                    help="how viscosity is put on the grid: control-volume mean (default harmonic) or point values")
     v.add_argument("--interpolator", default=None,
                    help="carry the properties on markers and move them to the grid with this scheme "
                    "(see fdmm interpolators); default: define them directly on the grid")
-    v.add_argument("--markers-per-cell", type=int, default=16, help="markers in each cell, in total (default 16)")
-    v.add_argument("--seed", type=int, default=0, help="marker seeding seed (default 0)")
+    v.add_argument("--markers-per-cell", type=_count(1), default=16, help="markers in each cell, in total (default 16)")
+    v.add_argument("--seed", type=_count(0), default=0, help="marker seeding seed (default 0)")
     v.add_argument("--layout", default="random", choices=["regular", "jittered", "random"],
                    help="marker layout (default random)")
     v.add_argument("--averaging", default="harmonic", choices=["arithmetic", "harmonic", "geometric"],
@@ -296,7 +374,7 @@ def _add_crosscheck(sub) -> None:
     c.add_argument("--fe", choices=list(fe.BACKENDS), default="skfem")
     c.add_argument("--nx", type=_positive_int, default=101, help="FD basic nodes per side (default 101)")
     c.add_argument("--ne", type=int, default=None, help="FE cells per side (default (nx - 1) / 2)")
-    c.add_argument("--radius", type=float, default=None, help="inclusion radius (SolVI)")
+    c.add_argument("--radius", type=_positive_float, default=None, help="inclusion radius (SolVI)")
     c.add_argument("--non-conforming", action="store_true", help="do not fit the FE mesh to the interface")
     c.add_argument("--json", action="store_true")
     c.set_defaults(func=_cmd_crosscheck)
@@ -322,7 +400,7 @@ def _add_report(sub) -> None:
                     "scheme; --quick: mic sph-cubic mls)")
     rp.add_argument("--cases", nargs="+", default=None, metavar="CASE",
                     help=f"case variants or registry names (default: all: {' '.join(v.key for v in case_variants())})")
-    rp.add_argument("--markers-per-cell", type=int, default=None,
+    rp.add_argument("--markers-per-cell", type=_count(1), default=None,
                     help="markers per cell (default 25, about 1 million at 201 nodes; --quick: 9)")
     rp.add_argument("--fe", nargs="+", default=None, choices=[*fe.BACKENDS, "none"],
                     help="finite-element backends (default: skfem fenicsx, each where available; none: skip FE)")
@@ -361,15 +439,25 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        if args.command == "run":  # every field and solution is checked for non-finite values, which raise
+            with _np_errstate():
+                return args.func(args)
         return args.func(args)
     except BrokenPipeError:  # output piped into a reader that stopped early (``fdmm run --list | head``)
         sys.stderr.close()  # nothing more can be said; keep Python from reporting the closed pipe at exit
         return 1
-    except (CLIError, ValueError, RuntimeError, OSError) as exc:
+    except (CLIError, ValueError, RuntimeError, OSError, MemoryError, ArithmeticError) as exc:
         if args.debug:
             raise
         print(f"fdmm: {_describe_failure(exc)}", file=sys.stderr)
         return 2 if isinstance(exc, (CLIError, ValueError)) else 1
+
+
+def _np_errstate():
+    """numpy's floating-point warnings off: a run's checks turn a non-finite value into one error line."""
+    import numpy as np
+
+    return np.errstate(all="ignore")
 
 
 def _describe_failure(exc: Exception) -> str:
@@ -377,9 +465,15 @@ def _describe_failure(exc: Exception) -> str:
     file-system errors name the path."""
     if isinstance(exc, (CLIError, ValueError)):
         return f"error: {exc}"
+    if isinstance(exc, MemoryError):
+        return (f"error: out of memory ({exc or 'an allocation failed'}); use a coarser grid or fewer markers "
+                f"per cell (run again with --debug for the traceback)")
     if isinstance(exc, OSError):
         where = f": {exc.filename}" if exc.filename else ""
         return f"error: {exc.strerror or exc}{where} (run again with --debug for the traceback)"
+    if isinstance(exc, ArithmeticError):
+        return f"solver error: a computation failed ({exc.args[-1] if exc.args else type(exc).__name__}); is an input " \
+               f"far outside its usual range? (run again with --debug for the traceback)"
     return f"solver error: {exc}"
 
 
