@@ -2,7 +2,8 @@
 
 ``pypardiso`` is used only to locate and load ``mkl_rt``; :func:`pardiso_functions`
 gives the ``pardiso`` and ``pardisoinit`` entry points with their argument types set,
-:data:`PARDISO_ERRORS` the meaning of PARDISO's error codes.
+:func:`mkl_max_threads` the number of threads MKL would use, :data:`PARDISO_ERRORS` the
+meaning of PARDISO's error codes.
 """
 
 from __future__ import annotations
@@ -92,3 +93,23 @@ def pardiso_functions(lib: Any) -> tuple[Any, Any]:
     init.argtypes = [ctypes.POINTER(ctypes.c_int64), pint, pint]
     init.restype = None
     return fn, init
+
+
+def mkl_max_threads(lib: Any) -> int:
+    """The number of threads MKL uses now (``mkl_get_max_threads``).
+
+    Parameters
+    ----------
+    lib : ctypes library
+        The loaded ``mkl_rt`` (from :func:`load_mkl`).
+
+    Returns
+    -------
+    int
+        At least 1; it follows ``MKL_NUM_THREADS`` (else ``OMP_NUM_THREADS``, else the
+        number of cores), as read when MKL first ran.
+    """
+    fn = lib["mkl_get_max_threads"]
+    fn.argtypes = []
+    fn.restype = ctypes.c_int
+    return max(1, int(fn()))

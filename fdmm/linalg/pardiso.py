@@ -11,7 +11,13 @@ import numpy as np
 import scipy.sparse as sp
 
 from fdmm.linalg.base import DirectSolver, SolverError
-from fdmm.linalg.mkl_binding import PARDISO_ERRORS, PARDISO_SINGULAR, load_mkl, pardiso_functions
+from fdmm.linalg.mkl_binding import (
+    PARDISO_ERRORS,
+    PARDISO_SINGULAR,
+    load_mkl,
+    mkl_max_threads,
+    pardiso_functions,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -62,7 +68,18 @@ class PardisoSolver(DirectSolver):
         steps; without perturbed pivots the value has no effect.
     ordering : int or None, default None
         ``iparm[1]``: 2 = METIS nested dissection, 3 = parallel (OpenMP) METIS,
-        0 = minimum degree; ``None`` keeps the MKL default (3).
+        0 = minimum degree; ``None``: 2 when ``reproducible`` (MKL documents
+        that 3 prevents its reproducibility mode), else the MKL default (3).
+    reproducible : bool or int, default True
+        PARDISO's conditional numerical reproducibility, ``iparm[33] = k``: the
+        numerical factorisation is split as for ``k`` threads whatever the number
+        of threads that run it, so the same matrix gives the same bits in every
+        call and every process (same MKL build and CPU code path).
+        ``True``: ``k`` = the number of MKL threads at construction
+        (``MKL_NUM_THREADS``); an int ``k >= 1``: that ``k`` (bits then
+        independent of the thread count); ``False``: ``iparm[33] = 0``, MKL's
+        dynamic scheduling, whose factors differ from call to call in the last
+        bits with more than one thread (docs/solvers.md, "Reproducibility").
     reanalyse : bool, default True
         The weighted matching and scaling are computed in the analysis phase
         from the values given then; :meth:`refactorize` reuses them, and they
@@ -81,7 +98,8 @@ class PardisoSolver(DirectSolver):
     ``info`` after :meth:`factorize`/:meth:`refactorize`/:meth:`solve`:
     ``"perturbed_pivots"`` (``iparm[13]``), ``"inertia"`` (positive, negative
     eigenvalue counts, ``iparm[21]``, ``iparm[22]``; symmetric only),
-    ``"factor_nnz"`` (``iparm[17]``), ``"peak_memory_kb"``, and after
+    ``"factor_nnz"`` (``iparm[17]``), ``"peak_memory_kb"``, ``"cnr_threads"``
+    (``iparm[33]``, 0 when not reproducible), and after
     :meth:`solve` ``"refinement_steps"`` (``iparm[6]``) and ``"residual"``.
     The number of threads follows ``MKL_NUM_THREADS``.
     """
@@ -97,10 +115,12 @@ class PardisoSolver(DirectSolver):
         refinement_steps: int = 0,
         pivot_perturbation: int | None = 6,
         ordering: int | None = None,
+        reproducible: bool | int = True,
         reanalyse: bool = True,
         **kwargs: Any,
     ) -> None:
         super().__init__(symmetric, **kwargs)
+        cnr = _cnr_threads(reproducible)
         reason = type(self).probe()
         if reason is not None:
             raise SolverError(f"pardiso backend unavailable: {reason}")
@@ -120,6 +140,8 @@ class PardisoSolver(DirectSolver):
         ip[0] = 1  # use the values below, not the defaults
         if ordering is not None:
             ip[1] = ordering
+        elif cnr:
+            ip[1] = 2  # oneMKL: parallel METIS (3) rules out the reproducible mode
         ip[5] = 0  # solution in x, b untouched
         ip[7] = refinement_steps
         if pivot_perturbation is not None:
@@ -133,6 +155,8 @@ class PardisoSolver(DirectSolver):
         ip[17] = -1  # report nnz in the factors
         ip[18] = 0  # no Mflop report
         ip[34] = 1  # zero-based ia/ja
+        ip[33] = mkl_max_threads(lib) if cnr is True else cnr
+        self.cnr_threads = int(ip[33])
         self._perm = np.zeros(1, dtype=np.int32)
         self._n = 0
         self._a: np.ndarray | None = None
@@ -234,6 +258,7 @@ class PardisoSolver(DirectSolver):
             "perturbed_pivots": int(ip[13]),
             "factor_nnz": int(ip[17]),
             "peak_memory_kb": int(max(ip[14], ip[15] + ip[16])),
+            "cnr_threads": self.cnr_threads,
         }
         if self.symmetric:
             self.info["inertia"] = (int(ip[21]), int(ip[22]))
@@ -354,3 +379,14 @@ class PardisoSolver(DirectSolver):
             self._release()
         except Exception:  # interpreter shutdown, library gone
             pass
+
+
+def _cnr_threads(reproducible: Any) -> bool | int:
+    """``True`` (the MKL thread count, looked up later), or the ``iparm[33]`` value."""
+    if isinstance(reproducible, (bool, np.bool_)):
+        return True if reproducible else 0
+    if isinstance(reproducible, (int, np.integer)) and reproducible >= 1:
+        return int(reproducible)
+    raise ValueError(
+        f"pardiso: reproducible must be True, False or a thread count >= 1, got {reproducible!r}"
+    )
