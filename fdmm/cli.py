@@ -171,13 +171,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         cfg = load_model(args.model or "falling-block", overrides=args.set or None)
         out = args.out or cfg.output.directory or "out"
         runner = Runner(Model(cfg), out, overwrite=args.overwrite)
-    try:
-        summary = runner.run(steps=args.steps, end_time=end_time, quiet=args.quiet)
-    except RuntimeError as exc:  # a failed solve: say first when the model's viscosities are the cause
-        note = _viscosity_note(runner.model)
-        if not note:
-            raise
-        raise type(exc)(f"{note}; {exc}") from exc
+    summary = runner.run(steps=args.steps, end_time=end_time, quiet=args.quiet)
     m = runner.model
     units = m.config.units
     scale, unit = (units.time_scale, f" {units.time}") if units.si else (1.0, "")
@@ -210,28 +204,6 @@ def _check_restart(path: str, overrides: list[str]) -> None:
         raise CLIError(f"checkpoint {path!r} is of a model without temperature (its markers carry no T), and "
                        f"{why} needs one: the model's initial temperature holds at t = 0, not for markers "
                        f"that have moved since; start a new run with the setting instead of restarting")
-
-
-def _viscosity_note(model) -> str:
-    """When the materials' viscosities span more than double precision resolves, that span, naming them."""
-    import numpy as np
-
-    try:  # a note for the message of a failure: it must never raise itself
-        phase = model.markers.fields["phase"]
-        eta = model.materials.evaluate_property("viscosity", phase, model.markers.fields.get("T"))
-        lo, hi = int(np.argmin(eta)), int(np.argmax(eta))
-        digits = math.log10(float(eta[hi])) - math.log10(float(eta[lo]))  # the ratio may overflow
-    except Exception:  # noqa: BLE001
-        return ""
-    limit = 1 / np.finfo(float).eps
-    if not digits > math.log10(limit):
-        return ""
-    names = model.materials.names
-    unit = " Pa s" if model.config.units.si else ""
-    return (f"the materials' viscosities span {float(eta[lo]):.3g}{unit} (materials.{names[phase[lo]]}.viscosity) "
-            f"to {float(eta[hi]):.3g}{unit} (materials.{names[phase[hi]]}.viscosity), a ratio of 1e{digits:.0f}: "
-            f"beyond 1/eps = {limit:.2g} the smaller viscosity is lost in round-off beside the larger, so no "
-            f"solver resolves the flow; keep the viscosities of a model within that ratio")
 
 
 def _cmd_crosscheck(args: argparse.Namespace) -> int:

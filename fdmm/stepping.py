@@ -25,6 +25,7 @@ Nothing here prints, plots or writes files: the runner (:mod:`fdmm.runner`) does
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -52,6 +53,10 @@ DIAGNOSTIC_COLUMNS = [
     "dt_courant", "heating", "heat_flow_left", "heat_flow_right", "heat_flow_bottom", "heat_flow_top",
     "heat_content_start", "subgrid_max_change", "steady_change", "eta_cut_min", "eta_cut_max",
 ]
+class ViscosityRangeError(RuntimeError):
+    """The markers' viscosities span more than double precision resolves (see :meth:`Model.marker_properties`)."""
+
+
 #: Most repeats of a step's energy solve with a proportionally smaller ``dt``.
 MAX_REPEATS = 20
 #: A largest velocity below this fraction of the model's velocity scale is round-off: the model is at rest.
@@ -233,7 +238,35 @@ class Model:
         out = self.materials.evaluate(self.markers.fields["phase"], T, P, properties=props)
         ph = self.config.physics
         out["viscosity"], *self.viscosity_cut = limit_viscosity(out["viscosity"], ph.eta_min, ph.eta_max)
+        self._check_viscosity_span(out["viscosity"])
         return out
+
+    def _check_viscosity_span(self, eta: np.ndarray) -> None:
+        """Refuse markers' viscosities that span more than ``1/eps`` (4.5e15): no solve resolves them.
+
+        Beyond that ratio the smaller viscosity is lost in round-off beside the larger wherever
+        they meet, whatever the solver (docs/solvers.md, 'Viscosity contrast': already 1e12
+        misses the tolerance on 51 x 51 nodes). Even where the solve's own check cannot see it
+        (a coarse grid on which every node touches the stiff material) the result is not the
+        model's, so the step stops here, naming the materials and the cut-off keys.
+        """
+        if eta.size == 0:
+            return
+        lo, hi = int(np.argmin(eta)), int(np.argmax(eta))
+        if not (eta[lo] > 0 and np.isfinite(eta[hi])):
+            return  # the Stokes solver's input check names such a field
+        limit = 1 / np.finfo(float).eps
+        digits = math.log10(float(eta[hi])) - math.log10(float(eta[lo]))  # the ratio itself may overflow
+        if not digits > math.log10(limit):
+            return
+        names, phase = self.materials.names, self.markers.fields["phase"]
+        unit = " Pa s" if self.config.units.si else ""
+        raise ViscosityRangeError(
+            f"the markers' viscosities span {float(eta[lo]):.3g}{unit} (materials.{names[phase[lo]]}.viscosity) to "
+            f"{float(eta[hi]):.3g}{unit} (materials.{names[phase[hi]]}.viscosity), a ratio of 1e{digits:.0f}: beyond "
+            f"1/eps = {limit:.2g} the smaller viscosity is lost in round-off beside the larger and no solver "
+            "resolves the flow; limit the span with physics.eta_min / physics.eta_max (docs/solvers.md, "
+            "'Viscosity contrast')")
 
     def marker_pressure(self) -> np.ndarray:
         """The pressure the material laws take at the markers (Pa in SI models).
@@ -290,13 +323,17 @@ class Model:
         """The step: the Courant limit, capped by ``max_dt`` and by the time left.
 
         A flow slower than :data:`AT_REST` times the model's velocity scale (:meth:`velocity_scale`)
-        is round-off of a model at rest, not motion: its Courant limit is ignored. A model at
+        in a density field without lateral variation (:meth:`density_layered`) is round-off of a
+        model at rest, not motion: its Courant limit is ignored. (A lateral density variation
+        always drives flow, however slow: with a weak zone 1e12 times less viscous than the rest,
+        the true flow is below the threshold of the scale, which uses the least viscosity.) A model at
         rest then steps by ``max_dt``, the time left, or, for thermal models, the diffusion
         time of a cell (``min(dx, dy)^2 min(rho Cp) / max(k)``, needs ``fields``); with none of
         these no step can be chosen and the error says so.
         """
         tc = self.config.time
-        at_rest = fields is not None and sol.vmax() <= AT_REST * self.velocity_scale(fields)
+        at_rest = (fields is not None and sol.vmax() <= AT_REST * self.velocity_scale(fields)
+                   and self.density_layered(fields))
         dt = np.inf if at_rest else courant_dt(self.grid, sol.vx, sol.vy, tc.courant)
         if at_rest and self.thermal and fields.rhocp is not None:
             g = self.grid
@@ -310,6 +347,19 @@ class Model:
                                f"{AT_REST:g} x its velocity scale) and neither time.max_dt nor an end time "
                                "bounds the step: set time.max_dt or time.end_time")
         return float(dt)
+
+    def density_layered(self, fields: GridFields) -> bool:
+        """Whether the density is the same along every row (to 1e-12 of its largest value) under vertical gravity.
+
+        Such a density is in hydrostatic balance in a closed box: it drives no flow. With a
+        gravity that is not vertical the test is not made (True).
+        """
+        if self.config.physics.gravity[0] != 0.0:
+            return True
+        rho = (fields.rho_vx, fields.rho_vy)
+        top = max(float(np.max(np.abs(r))) for r in rho)
+        spread = max(float(np.max(np.ptp(r, axis=1))) for r in rho)
+        return spread <= 1e-12 * top
 
     def velocity_scale(self, fields: GridFields) -> float:
         """The Stokes velocity scale ``max|rho| |g| L^2 / min(eta)`` of the grid fields (``L``: the box's longer side).

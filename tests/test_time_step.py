@@ -42,3 +42,14 @@ def test_thermal_model_at_rest_steps_by_the_diffusion_time(small_config):
     g, f = model.grid, snap.fields
     expected = min(g.dx, g.dy) ** 2 * np.min(f.rhocp) / np.max(f.k)
     assert model.time_step(snap.solution, None, snap.fields) == pytest.approx(expected, rel=1e-12)
+
+
+def test_slow_flow_beside_a_very_weak_zone_is_motion_not_rest(small_config):
+    """A block 1e12 times less viscous than the mantle: the velocity scale (least viscosity) is 8e6 m/s, the
+    true flow (about 1e-10 m/s) is below AT_REST of it, but a lateral density variation always drives flow."""
+    model = Model(small_config("falling-block", ["materials.block.viscosity=1e9"], nodes=11))
+    snap = model.snapshot()
+    assert snap.solution.vmax() < AT_REST * model.velocity_scale(snap.fields)
+    assert not model.density_layered(snap.fields)
+    dt = model.time_step(snap.solution, 20e6 * YEAR, snap.fields)
+    assert dt < 5e6 * YEAR  # the Courant step, not the time left

@@ -66,7 +66,7 @@ CASES = [
     Case("viscosity-tiny", "`materials.block.viscosity = 1e-300` beside a 1e21 Pa s mantle",
          run_args("falling-block", "materials.block.viscosity=1e-300"), 1,
          ["1e-300 Pa s (materials.block.viscosity)", "1e+21 Pa s (materials.mantle.viscosity)", "ratio of 1e321",
-          "1/eps"], check=_no_runtime_warning),
+          "1/eps", "physics.eta_min / physics.eta_max"], check=_no_runtime_warning),
     Case("velocity-nan-later", "a prescribed velocity that becomes NaN after the first step (`sqrt(1e13 - t)`)",
          run_args("falling-block", "boundary.velocity.top={kind='velocity', vx='sqrt(1e13 - t) * 1e-17', vy=0}",
                   steps=3), 2, ["boundary.velocity.top.vx", "is not finite at 21 of 21 points", "(t = "]),

@@ -10,6 +10,10 @@ CASES = [
          run_args("falling-block", "materials.block.viscosity=1e36", "physics.eta_max=1e27", "domain.nx=31",
                   "domain.ny=31"), 0,
          ["finished at step 1"]),
+    Case("contrast-beyond-1-over-eps", "a block of viscosity 1e40 Pa s in a 1e21 Pa s mantle on 11 x 11 nodes, where "
+         "every node touches the block and the solve itself looks clean", run_args("falling-block",
+                                                                                    "materials.block.viscosity=1e40"),
+         1, ["a ratio of 1e19", "beyond 1/eps = 4.5e+15", "physics.eta_min / physics.eta_max"]),
     Case("cut-offs-crossed", "`physics.eta_min = 1e24` above `physics.eta_max = 1e20`",
          run_args("falling-block", "physics.eta_min=1e24", "physics.eta_max=1e20"), 2,
          ["physics.eta_max: must be greater than physics.eta_min = 1e+24"]),
