@@ -489,6 +489,9 @@ class StokesSolver:
         """
         t0 = time.perf_counter()
         system = self.assembler.assemble(eta_s, eta_n, rho_vx, rho_vy, gravity, fx, fy)
+        if not np.all(np.isfinite(system.rhs)):
+            raise StokesInputError(f"the Stokes right-hand side overflows double precision: "
+                                   f"{_forces(rho_vx, rho_vy, gravity)}")
         t1 = time.perf_counter()
         A, b = system.matrix, system.rhs
         As, sc = system.equilibrated()
@@ -507,7 +510,8 @@ class StokesSolver:
                     done = again
         x, residual, refinements, estimate = done
         if not (np.isfinite(residual) and np.all(np.isfinite(x))):
-            raise StokesSolveError("Stokes solve produced non-finite values (NaN or inf)")
+            raise StokesSolveError(f"Stokes solve produced non-finite values (NaN or inf), an overflow: "
+                                   f"{_forces(rho_vx, rho_vy, gravity)}")
         if estimate is not None and not estimate <= self.tolerance:
             error = StokesSolveError(missed_tolerance(self.linear.name, done, self.tolerance, eta_s, eta_n))
             error.estimate = estimate
@@ -544,6 +548,11 @@ class StokesSolver:
                 return self.linear.solve(b)
         except linalg.SolverError:
             pass
+        if "not symmetric" in str(first):  # symmetric by construction: only round-off breaks it
+            raise StokesSolveError(
+                "the assembled Stokes matrix lost its symmetry to round-off: its entries are at the edge of "
+                "double precision (a viscosity or a cell size far outside its usual range). "
+                f"{viscosity_contrast(eta_s, eta_n)}") from first
         raise StokesSolveError(f"Stokes solve failed ({self.linear.name}): {first}. "
                                f"{viscosity_contrast(eta_s, eta_n)}") from first
 
@@ -560,6 +569,15 @@ class StokesSolver:
             return self.linear.stricter()
         except linalg.SolverError as exc:
             raise StokesSolveError(f"Stokes solve failed ({self.linear.name}): {exc}") from exc
+
+def _forces(rho_vx, rho_vy, gravity) -> str:
+    """The sizes that drive a Stokes solve, for the message of an overflow."""
+    rho = max(float(np.max(np.abs(np.asarray(r, dtype=float)))) for r in (rho_vx, rho_vy))
+    g = float(np.hypot(*np.asarray(gravity, dtype=float)))
+    return (f"the largest density is {rho:.3g} and gravity {g:.3g}, with the prescribed boundary velocities "
+            "times viscosity over cell size squared: one of them is far outside its usual range (materials' "
+            "density, physics.gravity, boundary.velocity)")
+
 
 def solve_stokes(grid: Grid, eta_s, eta_n, rho_vx=0.0, rho_vy=0.0, gravity=(0.0, -1.0), bcs: VelocityBCs | None = None,
                  pressure="mean", backend: str = "auto", fx=None, fy=None) -> StokesSolution:

@@ -74,3 +74,20 @@ def test_cli_reports_errors_without_traceback(capsys):
     with pytest.raises(SystemExit):
         main(["verify", "solcx", "--nx", "2"])
     assert "at least 3" in capsys.readouterr().err
+
+
+def test_a_lost_symmetry_is_told_as_round_off_not_as_api_misuse(monkeypatch):
+    # The Stokes matrix is symmetric by construction; the backend's advice (pass the full matrix,
+    # use symmetric=False) is for callers of fdmm.linalg and would mislead a model's user.
+    from fdmm import linalg
+    from fdmm.stokes import StokesSolveError
+
+    solver = StokesSolver(Grid(6, 5), backend="superlu")
+
+    def refuse(A):
+        raise linalg.SolverError("matrix is not symmetric although symmetric=True: 2 entries differ")
+
+    monkeypatch.setattr(solver.linear, "factorize", refuse)
+    with pytest.raises(StokesSolveError, match="lost its symmetry to round-off") as info:
+        solver.solve(1.0, 1.0, 0.0, 1.0)
+    assert "symmetric=False" not in str(info.value)

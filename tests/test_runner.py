@@ -205,34 +205,6 @@ def test_end_time_is_named_as_the_reason(small_config, tmp_path):
     assert summary.time == pytest.approx(3e6 * 365.25 * 86400, rel=1e-12)
 
 
-def test_sigterm_checkpoints_and_exits_143(tmp_path):
-    # A batch system's SIGTERM is treated like Ctrl-C: the step in progress ends, a checkpoint is written.
-    import subprocess
-    import sys
-
-    out = tmp_path / "run"
-    args = [sys.executable, "-c", "import sys; from fdmm.cli import main; sys.exit(main())", "run",
-            "falling-block-1e27", *[f"--set={s}" for s in SMALL], "--set=time.steps=100000",
-            "--set=time.end_time='1e9 Myr'", "--set=output.png=false", "--set=output.paraview=false", "--quiet",
-            "--out", str(out)]
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:  # wait for the first steps to be written
-            csv = out / "diagnostics.csv"
-            if csv.exists() and len(csv.read_text().splitlines()) >= 3:
-                break
-            time.sleep(0.05)
-        proc.send_signal(signal.SIGTERM)
-        stdout, stderr = proc.communicate(timeout=120)
-    finally:
-        proc.kill()
-    assert proc.returncode == 143, stderr
-    assert "interrupted (SIGTERM): a checkpoint was written" in stdout
-    (ck,) = sorted(out.glob("checkpoint_*.npz"))
-    assert load_checkpoint(ck).step == len(read_csv(out / "diagnostics.csv")) >= 2
-
-
 def test_stale_temporary_files_are_removed_when_a_run_starts(small_config, tmp_path):
     stale = [tmp_path / ".snapshot_000010.png.k2j4_9xq.png", tmp_path / ".checkpoint_000020.npz.abcdefgh.npz",
              tmp_path / ".diagnostics.csv.0a1b2c3d.csv"]

@@ -54,9 +54,10 @@ def _sigterm(tmp: Path) -> tuple[int, str]:
 
 def _restarts(tmp: Path, output: str) -> None:
     from fdmm.checkpoint import load_checkpoint
+    from fdmm.output import read_csv
 
     (ck,) = sorted((tmp / "out").glob("checkpoint_*.npz"))
-    assert load_checkpoint(ck).step >= 2
+    assert load_checkpoint(ck).step == len(read_csv(tmp / "out" / "diagnostics.csv")) >= 2
     code, said = run_case(Case("restart", "", ["run", "--restart", str(ck), "--steps", "1", "--quiet"]), tmp)
     assert code == 0, said
 
