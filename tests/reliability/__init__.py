@@ -152,10 +152,37 @@ def run_case(case: Case, tmp: Path) -> tuple[int, str]:
         os.chdir(old)
 
 
+#: Options of :func:`run_args` that every such row shares; the page states them once.
+_COMMON = (("--quiet",), SMALL, ("--out", "{tmp}/out"))
+
+
+def _quote(arg: str) -> str:
+    """An argument as a reader would type it in a POSIX shell (double quotes around single ones)."""
+    if arg and all(c.isalnum() or c in "-_.,=/:+@%[]" for c in arg):
+        return arg
+    if "'" in arg and not any(c in arg for c in '"$`\\!'):
+        return f'"{arg}"'
+    return shlex.quote(arg)
+
+
 def _command(case: Case) -> str:
     if case.run is not None or not case.argv:
         return ""
-    return "`fdmm " + shlex.join(case.argv).replace("{tmp}/", "").replace("{tmp}", ".") + "`"
+    argv = list(case.argv)
+    if argv[:1] == ["run"]:  # drop the options the page states once
+        for common in _COMMON:
+            argv = _without(argv, common)
+    argv = [a.replace("{tmp}/", "").replace("{tmp}", ".") for a in argv]
+    return "`fdmm " + " ".join(_quote(a) for a in argv) + "`"
+
+
+def _without(argv: list[str], run: Sequence[str]) -> list[str]:
+    """``argv`` without the first occurrence of the contiguous sequence ``run``."""
+    n = len(run)
+    for i in range(len(argv) - n + 1):
+        if tuple(argv[i:i + n]) == tuple(run):
+            return argv[:i] + argv[i + n:]
+    return argv
 
 
 def _cell(text: str) -> str:
@@ -174,6 +201,10 @@ def render() -> str:
         "in a traceback. Exit status 2 is an input error, 1 a failure of a solve or of the file system,",
         "143 a run stopped by SIGTERM (after its checkpoint). Each message is one line naming the field",
         "or path and, where there is a choice, the allowed values.",
+        "",
+        "The `fdmm run` rows also pass `--out out --quiet` and, unless the row sets the grid itself, a",
+        "coarse grid (`--set domain.nx=11 --set domain.ny=11 --set markers.per_cell=4`); the commands",
+        "below leave those out.",
         "",
     ]
     rows = all_cases()
