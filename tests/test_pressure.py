@@ -155,3 +155,24 @@ def test_a_damaged_pressure_in_a_checkpoint_is_refused(small_config, tmp_path, p
     np.savez(tmp_path / "bad.npz", **arrays)
     with pytest.raises(CheckpointError, match=re.escape(words)):
         Runner.from_checkpoint(tmp_path / "bad.npz", tmp_path / "b")
+
+
+def test_adiabatic_heating_takes_the_stokes_pressure_once(small_config, monkeypatch):
+    """The Stokes pressure already holds the lithostatic part: the adiabatic term's pressure may differ from it by
+    a constant only (adding a lithostatic pressure again doubled the heating: 3118 instead of 1539 W/m)."""
+    import fdmm.heating
+    from fdmm.stepping import Model
+
+    seen = {}
+    real = fdmm.heating.total_heating
+
+    def spy(terms, inputs, grid):
+        seen["P"] = inputs["P"]
+        return real(terms, inputs, grid)
+
+    monkeypatch.setattr(fdmm.heating, "total_heating", spy)
+    model = Model(small_config("falling-block-thermal"))
+    assert model.config.physics.adiabatic_heating and model.config.physics.adiabatic_form == "pressure"
+    result = model.advance()
+    shift = seen["P"] - result.solution.p
+    assert np.ptp(shift) <= 1e-9 * np.abs(seen["P"]).max()
