@@ -1,13 +1,15 @@
 """Property laws of the materials: the laws, the six properties and :func:`make_law`.
 
 Each material (phase, :mod:`fdmm.materials`) has six properties, each given by a *law*, a function of
-temperature ``T`` (K) and, where a law needs it, pressure ``P`` (Pa):
+temperature ``T`` (K) and, where a law needs it, pressure ``P`` (Pa) and the strain-rate invariant
+``e_II`` (1/s; the creep laws):
 
 ================== ============ ===================================================
 property           unit (SI)    laws
 ================== ============ ===================================================
 ``density``        kg/m^3       ``constant``, ``thermal_expansion``
-``viscosity``      Pa s         ``constant``, ``frank_kamenetskii``, ``arrhenius``
+``viscosity``      Pa s         ``constant``, ``frank_kamenetskii``, ``arrhenius``,
+                                ``dislocation_creep``, ``diffusion_creep``, ``composite_creep``
 ``conductivity``   W/(m K)      ``constant``, ``hofmeister``
 ``heat_capacity``  J/(kg K)     ``constant``
 ``radiogenic_heat`` W/m^3       ``constant``
@@ -33,6 +35,9 @@ The laws
     no pressure is needed). Needs ``T > 0``. In a run, ``P`` is the total pressure
     of the previous step (the lithostatic pressure on the first step) at the
     markers (:meth:`fdmm.stepping.Model.marker_pressure`, :mod:`fdmm.pressure`).
+``dislocation_creep``, ``diffusion_creep``, ``composite_creep`` (viscosity)
+    Power-law, diffusion and composite creep, functions of ``T``, ``P`` and the strain-rate
+    invariant ``e_II``: :mod:`fdmm.creep` (and docs/rheology.md).
 ``hofmeister`` (conductivity, the paper's eq. 16)
     ``k = a + b/(T + c)`` with ``a = 0.73 W/(m K)``, ``b = 1293 W/m``, ``c = 77 K``
     by default. Needs ``T + c > 0``.
@@ -55,6 +60,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, ValidationError, cr
 from pydantic_core import PydanticCustomError
 from fdmm.spelling import closest
 
+from fdmm.creep import CREEP_LAWS
 from fdmm.law_base import (_REQUIRED, PROPERTY_NAMES, R_GAS, Law, MaterialError, _check_limits,  # noqa: F401
                             _finite, _fmt, _limits, _positive, _raise)
 
@@ -284,7 +290,7 @@ class Hofmeister(Law):
 
 #: Law classes by model-file name.
 LAWS: dict[str, type[Law]] = {cls.law: cls for cls in (Constant, ThermalExpansion, FrankKamenetskii, Arrhenius,
-                                                        Hofmeister)}
+                                                        Hofmeister, *CREEP_LAWS)}
 
 
 @dataclass(frozen=True)
@@ -300,7 +306,8 @@ class PropertySpec:
 #: The six properties.
 PROPERTIES: dict[str, PropertySpec] = {
     "density": PropertySpec("density", "kg/m^3", ("constant", "thermal_expansion"), True),
-    "viscosity": PropertySpec("viscosity", "Pa s", ("constant", "frank_kamenetskii", "arrhenius"), True),
+    "viscosity": PropertySpec("viscosity", "Pa s", ("constant", "frank_kamenetskii", "arrhenius",
+                                                    *(law.law for law in CREEP_LAWS)), True),
     "conductivity": PropertySpec("conductivity", "W/(m K)", ("constant", "hofmeister"), True),
     "heat_capacity": PropertySpec("heat_capacity", "J/(kg K)", ("constant",), True),
     "radiogenic_heat": PropertySpec("radiogenic_heat", "W/m^3", ("constant",), False),

@@ -163,8 +163,13 @@ class MaterialTable:
         """Whether any law of these properties depends on pressure."""
         return any(m.law(p).uses_pressure for m in self._materials for p in properties)
 
+    def needs_strain_rate(self, properties: Iterable[str] = PROPERTY_NAMES) -> bool:
+        """Whether any law of these properties depends on the strain-rate invariant (a creep law)."""
+        return any(m.law(p).uses_strain_rate for m in self._materials for p in properties)
+
     # ----------------------------------------------------------- evaluation
-    def evaluate(self, phase, T=None, P=None, properties: Iterable[str] = PROPERTY_NAMES) -> dict[str, np.ndarray]:
+    def evaluate(self, phase, T=None, P=None, properties: Iterable[str] = PROPERTY_NAMES,
+                 e_II=None) -> dict[str, np.ndarray]:
         """Per-marker material properties.
 
         Parameters
@@ -178,6 +183,9 @@ class MaterialTable:
             Pressure (Pa); needed by Arrhenius laws with an activation volume.
         properties : iterable of str, optional
             Which properties to compute (default all of :data:`PROPERTY_NAMES`).
+        e_II : array_like, optional
+            Strain-rate invariant (1/s), ``>= 0``, for the laws that take it (the creep laws,
+            :mod:`fdmm.creep`); without it (or where it is 0) they use their ``e_ref``.
 
         Returns
         -------
@@ -199,6 +207,7 @@ class MaterialTable:
         phase = _integer_phase(phase, len(self), self.names)
         T = _as_field(T, phase.shape, "temperature")
         P = _as_field(P, phase.shape, "pressure")
+        E = _as_field(e_II, phase.shape, "strain-rate invariant")
         masks: list[np.ndarray | None] = []
         for i in range(len(self)):
             m = phase == i
@@ -216,17 +225,21 @@ class MaterialTable:
                 Tm = None if T is None else T[mask]
                 Pm = None if P is None else P[mask]
                 problem = law.check_inputs(Tm, Pm)
+                Em = None if E is None or not law.uses_strain_rate else E[mask]
+                bad = None if Em is None else ~(np.isfinite(Em) & (Em >= 0))
+                if problem is None and bad is not None and bad.any():
+                    problem = f"the strain-rate invariant is not finite and >= 0 at {int(bad.sum())} markers"
                 if problem is not None:
                     raise MaterialError(f"material {mat.name!r} (phase {i}), {prop} law {law.law!r}: {problem}")
-                v = law.evaluate(Tm, Pm)
+                v = law.evaluate(Tm, Pm, e_II=Em) if law.uses_strain_rate else law.evaluate(Tm, Pm)
                 self._check_result(v, mat, i, prop, law, Tm)
                 values[mask] = v
             out[prop] = values
         return out
 
-    def evaluate_property(self, prop: str, phase, T=None, P=None) -> np.ndarray:
+    def evaluate_property(self, prop: str, phase, T=None, P=None, e_II=None) -> np.ndarray:
         """One property; see :meth:`evaluate`."""
-        return self.evaluate(phase, T, P, (prop,))[prop]
+        return self.evaluate(phase, T, P, (prop,), e_II)[prop]
 
     @staticmethod
     def _check_result(v: np.ndarray, mat: Material, i: int, prop: str, law: Law, T: np.ndarray | None) -> None:
