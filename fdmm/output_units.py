@@ -22,7 +22,7 @@ _PURE = {"1"}
 #: SI unit of each grid array of the ParaView ``.vti`` files (:data:`fdmm.fields.WRITABLE`).
 GRID_ARRAY_UNITS: dict[str, str] = {
     "phase": "1", "rho": "kg/m^3", "eta_s": "Pa s", "log10_eta_s": "log10(Pa s)", "eta_n": "Pa s",
-    "velocity": "m/s", "p": "Pa", "p_dynamic": "Pa", "T": "K", "k": "W/(m K)",
+    "velocity": "m/s", "p": "Pa", "p_dynamic": "Pa", "T": "K", "k": "W/(m K)", "e_II": "1/s", "tau_II": "Pa",
 }
 #: SI unit of each marker array of the ParaView ``.vtp`` files.
 MARKER_ARRAY_UNITS: dict[str, str] = {"id": "1", "phase": "1", "T": "K"}

@@ -113,7 +113,8 @@ def output_fields(model: Model, result: StepResult) -> tuple[dict, dict]:
     """Node and centre fields written to ParaView and the snapshots (units: :mod:`fdmm.output_units`).
 
     ``p`` is the total pressure referenced to the top surface, ``p_dynamic`` the total minus the
-    lithostatic pressure (:mod:`fdmm.pressure`).
+    lithostatic pressure (:mod:`fdmm.pressure`); ``e_II`` and ``tau_II`` the second invariants of the
+    strain rate and of the viscous stress at the centres (:mod:`fdmm.invariants`).
     """
     g, m, it = model.grid, model.markers, model.interpolator
     props = model.marker_properties()
@@ -128,7 +129,9 @@ def output_fields(model: Model, result: StepResult) -> tuple[dict, dict]:
         "velocity": np.stack([vxn, vyn], axis=-1),
     }
     p_total, p_lith = model.pressures(f, sol)
-    centres = {"eta_n": f.eta_n, "p": p_total, "p_dynamic": p_total - p_lith}
+    inv = model.invariants(sol, f)
+    centres = {"eta_n": f.eta_n, "p": p_total, "p_dynamic": p_total - p_lith, "e_II": inv.e_II_centres,
+               "tau_II": inv.tau_II_centres}
     if model.thermal:
         centres["T"] = f.T_new
         centres["k"] = f.k

@@ -3,9 +3,11 @@
 Data flow of :meth:`Model.advance`::
 
     markers --properties (fdmm.materials)--> per-marker density, viscosity, ...
+              (T, the previous step's pressure and, for creep laws, its e_II at the markers)
     markers --interpolator.to_grid--> eta_s (nodes), eta_n (centres), rho (vx, vy points),
                                      rho Cp, k, H, T (centres; thermal models)
     grid fields --stokes--> vx, vy, p
+    vx, vy --invariants (fdmm.invariants)--> e_II at the centres (creep laws: the next step's input)
     dt = min(Courant limit, max_dt, time left)
     (thermal) heating terms -> energy solve -> dT on the grid; if max |dT| exceeds the
               allowed change, dt is cut in proportion and the energy step repeated
@@ -38,6 +40,7 @@ from fdmm.advection import MarkerAdvector, courant_dt
 from fdmm.config import ModelConfig, initial_temperature, layout_phase
 from fdmm.config.evaluated import check_layout_predicates, check_temperature_boundary, check_velocity_boundary
 from fdmm.fields import OPTIONAL_SOURCES, GridFields, interpolated_fields
+from fdmm.invariants import Invariants, invariants
 from fdmm.markers import Markers
 from fdmm.materials import MaterialTable, limit_viscosity
 from fdmm.memory import check_fits
@@ -140,6 +143,11 @@ class Model:
         #: a restart from a checkpoint without it): the lithostatic pressure is taken then.
         self.pressure: np.ndarray | None = None
         self.needs_pressure = self.materials.needs_pressure()
+        #: The strain-rate invariant ``e_II`` of the last step's Stokes solve at the cell centres
+        #: (:mod:`fdmm.invariants`), which the creep laws take at the next step; ``None`` before the
+        #: first step (the laws take their ``e_ref`` then) and in models without a creep law.
+        self.strain_rate: np.ndarray | None = None
+        self.needs_strain_rate = self.materials.needs_strain_rate()
         self.stokes = StokesSolver(self.grid, config.velocity_bcs(0.0), backend=config.solver.backend,
                                    tolerance=config.solver.tolerance)
         #: Markers raised to ``physics.eta_min`` and lowered to ``physics.eta_max`` by the last evaluation.
@@ -235,7 +243,8 @@ class Model:
             props += ["conductivity", "heat_capacity", "radiogenic_heat", "expansivity"]
         T = self.markers.fields.get("T")
         P = self.marker_pressure() if self.needs_pressure else None
-        out = self.materials.evaluate(self.markers.fields["phase"], T, P, properties=props)
+        E = self.marker_strain_rate() if self.needs_strain_rate else None
+        out = self.materials.evaluate(self.markers.fields["phase"], T, P, properties=props, e_II=E)
         ph = self.config.physics
         out["viscosity"], *self.viscosity_cut = limit_viscosity(out["viscosity"], ph.eta_min, ph.eta_max)
         self._check_viscosity_span(out["viscosity"])
@@ -284,6 +293,28 @@ class Model:
             grid_p = lithostatic_pressure(g, self.interpolator.to_grid(m, rho, g, "vy"),
                                           self.config.physics.gravity[1])
         return self.interpolator.to_markers(grid_p, g, "centres", m)
+
+    def marker_strain_rate(self) -> np.ndarray | None:
+        """The strain-rate invariant the creep laws take at the markers (1/s in SI models), or ``None``.
+
+        The invariant ``e_II`` of the previous step's Stokes solve (:attr:`strain_rate`, at the
+        cell centres), interpolated to the markers' present positions by the model's interpolator
+        (``to_markers``, as :meth:`marker_pressure`) and kept ``>= 0``. ``None`` before the first
+        solve: the laws take their reference strain rate ``e_ref`` (:mod:`fdmm.creep`). One Picard
+        step per time step: the viscosity of a step follows the flow of the step before.
+        """
+        if self.strain_rate is None:
+            return None
+        return np.maximum(self.interpolator.to_markers(self.strain_rate, self.grid, "centres", self.markers), 0.0)
+
+    def invariants(self, sol: StokesSolution, fields: GridFields | None = None) -> Invariants:
+        """The strain-rate (and, with ``fields``, stress) invariants of a Stokes solution.
+
+        ``exy`` on the boundary nodes takes the Stokes ghost values of the model's velocity
+        boundary conditions (:func:`fdmm.invariants.invariants`).
+        """
+        eta_n, eta_s = (None, None) if fields is None else (fields.eta_n, fields.eta_s)
+        return invariants(self.grid, sol.vx, sol.vy, eta_n, eta_s, velocity_bcs=self.stokes.assembler.bcs)
 
     def pressures(self, fields: GridFields, sol: StokesSolution) -> tuple[np.ndarray, np.ndarray]:
         """The total pressure (referenced to the top surface) and the lithostatic pressure of a solve.
@@ -454,6 +485,8 @@ class Model:
             self.stokes.set_bcs(self.config.velocity_bcs(self.time))
         sol = self.solve_stokes(fields)
         self.pressure = self.pressures(fields, sol)[0]
+        if self.needs_strain_rate:
+            self.strain_rate = self.invariants(sol).e_II_centres
         c3 = time.perf_counter()
         dt = self.time_step(sol, end_time, fields)
         row: dict[str, Any] = {"repeats": 0, "dt_courant": dt}
