@@ -53,6 +53,8 @@ class CheckpointState:
     #: Seconds per time unit of the collections' entries; None: an older checkpoint, whose
     #: entries are in the model's display time unit.
     collection_time_scale: float | None = None
+    #: The last step's strain-rate invariant at the cell centres (creep laws), or None.
+    strain_rate: np.ndarray | None = None
 
 
 def checkpoint_name(step: int) -> str:
@@ -75,8 +77,9 @@ def save_checkpoint(path: str | os.PathLike, model, rows: list, collections: dic
     arrays = {"x": m.x, "y": m.y, "ids": m.ids}
     for name, values in m.fields.items():
         arrays[f"field:{name}"] = values
-    if model.pressure is not None:
-        arrays["pressure"] = model.pressure
+    for name in _OPTIONAL:  # the last step's grid fields the next step's laws take
+        if getattr(model, name, None) is not None:
+            arrays[name] = getattr(model, name)
     meta = {
         "version": VERSION,
         "step": model.step,
@@ -111,14 +114,17 @@ def load_checkpoint(path: str | os.PathLike) -> CheckpointState:
         arrays = _read_members(archive, label)
     meta = _meta(arrays["meta"], label)
     markers = _markers(arrays, meta, label)
-    pressure = arrays.get("pressure")
-    if pressure is not None and (pressure.ndim != 2 or not np.all(np.isfinite(pressure))):
-        raise CheckpointError(f"{label} is damaged: its pressure is not a finite 2-D array")
+    for name in _OPTIONAL:
+        a = arrays.get(name)
+        if a is not None and (a.ndim != 2 or not np.all(np.isfinite(a))):
+            raise CheckpointError(f"{label} is damaged: its {name.replace('_', ' ')} is not a finite 2-D array")
+    pressure, strain_rate = arrays.get("pressure"), arrays.get("strain_rate")
     scale = meta.get("collection_time_scale")
     scale = float(scale) if isinstance(scale, (int, float)) and not isinstance(scale, bool) else None
     return CheckpointState(_config_toml(arrays["config_toml"], label), meta["step"], float(meta["time"]),
                            markers, meta["rng_state"], meta["rows"], meta["collections"],
-                           None if pressure is None else np.array(pressure, dtype=float), scale)
+                           None if pressure is None else np.array(pressure, dtype=float), scale,
+                           None if strain_rate is None else np.array(strain_rate, dtype=float))
 
 
 def checkpoint_model(path: str | os.PathLike) -> tuple[str, frozenset[str]]:
@@ -206,6 +212,7 @@ _KINDS = {
 #: Members a checkpoint may have (older ones do not).
 _OPTIONAL = {
     "pressure": ("f", "the last step's total pressure at the cell centres"),
+    "strain_rate": ("f", "the last step's strain-rate invariant e_II at the cell centres"),
 }
 
 

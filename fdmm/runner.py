@@ -207,11 +207,14 @@ class Runner:
         model = Model(cfg, markers=state.markers, rng_state=state.rng_state)
         model.step, model.time = state.step, state.time
         regrid = cfg.domain != saved.domain
-        if state.pressure is not None and not regrid:  # else the first step takes the lithostatic pressure
-            if state.pressure.shape != model.grid.shape("centres"):
-                raise CheckpointError(f"checkpoint {str(path)!r} is damaged: its pressure has shape "
-                                      f"{state.pressure.shape}, its grid has {model.grid.shape('centres')} cells")
-            model.pressure = state.pressure
+        for name in ("pressure", "strain_rate"):  # absent or regridded: the lithostatic pressure, e_ref
+            value = getattr(state, name)
+            if value is None or regrid:
+                continue
+            if value.shape != model.grid.shape("centres"):
+                raise CheckpointError(f"checkpoint {str(path)!r} is damaged: its {name.replace('_', ' ')} has "
+                                      f"shape {value.shape}, its grid has {model.grid.shape('centres')} cells")
+            setattr(model, name, value)
         report = model.refill_markers(refill_to) if regrid else None
         out = Path(out) if out is not None else Path(path).parent
         own = out.resolve() == Path(path).resolve().parent

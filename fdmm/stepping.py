@@ -484,9 +484,6 @@ class Model:
             check_velocity_boundary(self.config, self.grid, self.time)
             self.stokes.set_bcs(self.config.velocity_bcs(self.time))
         sol = self.solve_stokes(fields)
-        self.pressure = self.pressures(fields, sol)[0]
-        if self.needs_strain_rate:
-            self.strain_rate = self.invariants(sol).e_II_centres
         c3 = time.perf_counter()
         dt = self.time_step(sol, end_time, fields)
         row: dict[str, Any] = {"repeats": 0, "dt_courant": dt}
@@ -520,6 +517,10 @@ class Model:
                                  self.config.markers.outside)
         self.markers.sort(self.grid)
         c7 = time.perf_counter()
+        # What the next step's laws take, set only now: a step that fails leaves the model as it was.
+        self.pressure = self.pressures(fields, sol)[0]
+        if self.needs_strain_rate:
+            self.strain_rate = self.invariants(sol).e_II_centres
         self.time += dt
         self.step += 1
         row.update({

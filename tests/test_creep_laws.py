@@ -172,3 +172,19 @@ def test_step_two_viscosity_is_the_law_at_the_step_one_strain_rate(small_config)
     np.testing.assert_allclose(second[phase == 0], expected[phase == 0], rtol=1e-10)
     np.testing.assert_array_equal(second[phase == 1], 1e21)  # the block keeps its constant viscosity
     assert not np.allclose(second[phase == 0], 1e21)  # the flow changed the viscosity
+
+
+def test_a_power_law_run_restarts_bit_for_bit(small_config, tmp_path):
+    """The checkpoint keeps the last step's e_II, so the restarted run's laws take what the uninterrupted run's did."""
+    from fdmm.checkpoint import load_checkpoint
+    from fdmm.runner import Runner
+
+    cfg = small_config("falling-block", [f"materials.mantle.viscosity={LAW}", "physics.eta_min=1e19",
+                                         "physics.eta_max=1e23", "solver.backend='superlu'", "output.png=false",
+                                         "output.paraview=false", "output.checkpoint_every=2"], nodes=13)
+    one = Runner(Model(cfg), tmp_path / "one").run(steps=4, quiet=True)
+    first = Runner(Model(cfg), tmp_path / "two").run(steps=2, quiet=True)
+    assert load_checkpoint(first.last_checkpoint).strain_rate is not None
+    second = Runner.from_checkpoint(first.last_checkpoint).run(steps=2, quiet=True)
+    keep = [k for k in one.rows[-1] if not k.startswith("t_")]
+    assert [[r[k] for k in keep] for r in one.rows] == [[r[k] for k in keep] for r in second.rows]
