@@ -54,6 +54,7 @@ import numpy as np
 from fdmm.boundary import VelocityBCs
 from fdmm.conduction import EnergyInputError, energy_field
 from fdmm.grid import Grid
+from fdmm.invariants import shear_strain_rate_nodes
 
 
 class HeatingInputError(EnergyInputError):
@@ -162,44 +163,6 @@ class Radiogenic(HeatingTerm):
         return f["Hr"].copy()
 
 
-def shear_strain_rate_nodes(grid: Grid, vx: np.ndarray, vy: np.ndarray, velocity_bcs=None) -> np.ndarray:
-    """``e_xy = (dvx/dy + dvy/dx) / 2`` at every basic node.
-
-    Parameters
-    ----------
-    grid : Grid
-    vx, vy : ndarray
-        Staggered velocities (shapes ``grid.shape("vx")``, ``grid.shape("vy")``).
-    velocity_bcs : fdmm.boundary.VelocityBCs, optional
-        With the Stokes boundary conditions, the boundary nodes use the same ghost
-        values as the Stokes assembly (``v_ghost = s v_inside + 2 v_b``: zero
-        ``e_xy`` on a free-slip wall). Without, a boundary node copies its interior
-        neighbour, as :meth:`fdmm.stokes.StokesSolution.strain_rates` does.
-
-    Returns
-    -------
-    ndarray, shape ``grid.shape("nodes")``
-    """
-    g = grid
-    if velocity_bcs is None:
-        exy = np.zeros(g.shape("nodes"))
-        exy[1:-1, 1:-1] = 0.5 * ((vx[1:, 1:-1] - vx[:-1, 1:-1]) / g.dy + (vy[1:-1, 1:] - vy[1:-1, :-1]) / g.dx)
-        exy[0, :], exy[-1, :] = exy[1, :], exy[-2, :]
-        exy[:, 0], exy[:, -1] = exy[:, 1], exy[:, -2]
-        return exy
-    bc = velocity_bcs
-    nx, ny = g.nx, g.ny
-    vxe = np.empty((ny + 1, nx))
-    vxe[1:-1] = vx
-    vxe[0] = bc.bottom.ghost_sign * vx[0] + 2.0 * bc.bottom.value("vx", g.xv, np.full(nx, g.y0))
-    vxe[-1] = bc.top.ghost_sign * vx[-1] + 2.0 * bc.top.value("vx", g.xv, np.full(nx, g.y1))
-    vye = np.empty((ny, nx + 1))
-    vye[:, 1:-1] = vy
-    vye[:, 0] = bc.left.ghost_sign * vy[:, 0] + 2.0 * bc.left.value("vy", np.full(ny, g.x0), g.yv)
-    vye[:, -1] = bc.right.ghost_sign * vy[:, -1] + 2.0 * bc.right.value("vy", np.full(ny, g.x1), g.yv)
-    return 0.5 * ((vxe[1:] - vxe[:-1]) / g.dy + (vye[:, 1:] - vye[:, :-1]) / g.dx)
-
-
 class ShearHeating(HeatingTerm):
     """Viscous (shear) heating ``Hs = tau_xx e_xx + tau_yy e_yy + 2 tau_xy e_xy`` (eq. 6e).
 
@@ -212,7 +175,7 @@ class ShearHeating(HeatingTerm):
     ----------
     velocity_bcs : fdmm.boundary.VelocityBCs, optional
         Stokes boundary conditions, for ``e_xy`` on boundary nodes (see
-        :func:`shear_strain_rate_nodes`). Default: copy the interior neighbour.
+        :func:`fdmm.invariants.shear_strain_rate_nodes`). Default: copy the interior neighbour.
 
     Notes
     -----
@@ -343,4 +306,4 @@ def total_heating(terms: Iterable[HeatingTerm], fields: Mapping[str, Any], grid:
 
 
 __all__ = ["HeatingTerm", "HeatingInputError", "Radiogenic", "ShearHeating", "AdiabaticHeating",
-           "shear_strain_rate_nodes", "total_heating"]
+           "total_heating"]

@@ -9,7 +9,7 @@ component  location   formula
 ``exx``    centres    ``dvx/dx``, the difference of the two vx points of the cell
 ``eyy``    centres    ``dvy/dy``
 ``exy``    nodes      ``(dvx/dy + dvy/dx) / 2``
-                      (:func:`fdmm.heating.shear_strain_rate_nodes`)
+                      (:func:`shear_strain_rate_nodes`)
 ========== ========== ===========================================================
 
 The second invariant ``e_II = sqrt(0.5 (exx^2 + eyy^2) + exy^2)`` needs all three at one
@@ -29,7 +29,7 @@ at the centres and ``2 eta_s e_II`` at the nodes (a purely viscous rheology,
 
 On boundary nodes ``exy`` takes the Stokes ghost values when the velocity boundary
 conditions are given (zero on a free-slip wall), else copies the interior neighbour (first
-order there); see :func:`fdmm.heating.shear_strain_rate_nodes`.
+order there); see :func:`shear_strain_rate_nodes`.
 """
 
 from __future__ import annotations
@@ -39,7 +39,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from fdmm.grid import Grid
-from fdmm.heating import shear_strain_rate_nodes
 
 
 @dataclass
@@ -57,6 +56,44 @@ class StrainRates:
     exx: np.ndarray
     eyy: np.ndarray
     exy: np.ndarray
+
+
+def shear_strain_rate_nodes(grid: Grid, vx: np.ndarray, vy: np.ndarray, velocity_bcs=None) -> np.ndarray:
+    """``e_xy = (dvx/dy + dvy/dx) / 2`` at every basic node.
+
+    Parameters
+    ----------
+    grid : Grid
+    vx, vy : ndarray
+        Staggered velocities (shapes ``grid.shape("vx")``, ``grid.shape("vy")``).
+    velocity_bcs : fdmm.boundary.VelocityBCs, optional
+        With the Stokes boundary conditions, the boundary nodes use the same ghost
+        values as the Stokes assembly (``v_ghost = s v_inside + 2 v_b``: zero
+        ``e_xy`` on a free-slip wall). Without, a boundary node copies its interior
+        neighbour (first order there).
+
+    Returns
+    -------
+    ndarray, shape ``grid.shape("nodes")``
+    """
+    g = grid
+    if velocity_bcs is None:
+        exy = np.zeros(g.shape("nodes"))
+        exy[1:-1, 1:-1] = 0.5 * ((vx[1:, 1:-1] - vx[:-1, 1:-1]) / g.dy + (vy[1:-1, 1:] - vy[1:-1, :-1]) / g.dx)
+        exy[0, :], exy[-1, :] = exy[1, :], exy[-2, :]
+        exy[:, 0], exy[:, -1] = exy[:, 1], exy[:, -2]
+        return exy
+    bc = velocity_bcs
+    nx, ny = g.nx, g.ny
+    vxe = np.empty((ny + 1, nx))
+    vxe[1:-1] = vx
+    vxe[0] = bc.bottom.ghost_sign * vx[0] + 2.0 * bc.bottom.value("vx", g.xv, np.full(nx, g.y0))
+    vxe[-1] = bc.top.ghost_sign * vx[-1] + 2.0 * bc.top.value("vx", g.xv, np.full(nx, g.y1))
+    vye = np.empty((ny, nx + 1))
+    vye[:, 1:-1] = vy
+    vye[:, 0] = bc.left.ghost_sign * vy[:, 0] + 2.0 * bc.left.value("vy", np.full(ny, g.x0), g.yv)
+    vye[:, -1] = bc.right.ghost_sign * vy[:, -1] + 2.0 * bc.right.value("vy", np.full(ny, g.x1), g.yv)
+    return 0.5 * ((vxe[1:] - vxe[:-1]) / g.dy + (vye[:, 1:] - vye[:, :-1]) / g.dx)
 
 
 def strain_rates(grid: Grid, vx: np.ndarray, vy: np.ndarray, velocity_bcs=None) -> StrainRates:

@@ -41,6 +41,7 @@ import scipy.sparse as sp
 from fdmm import linalg
 from fdmm.boundary import SIDES, VelocityBCs
 from fdmm.grid import Grid, as_field
+from fdmm.invariants import strain_rates
 from fdmm.stokes_accuracy import Refined, missed_tolerance, refine, viscosity_contrast
 from fdmm.stokes_sparse import Numbering, Pattern, Triplets
 
@@ -211,17 +212,10 @@ class StokesSolution:
         return float(max(np.abs(self.vx).max(), np.abs(self.vy).max()))
 
     def strain_rates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``exx``, ``eyy`` at cell centres and ``exy`` at interior basic nodes (boundary nodes set to the
-        one-sided value of the interior neighbour), from the staggered velocity differences."""
-        g = self.grid
-        exx = (self.vx[:, 1:] - self.vx[:, :-1]) / g.dx
-        eyy = (self.vy[1:, :] - self.vy[:-1, :]) / g.dy
-        exy = np.zeros(g.shape("nodes"))
-        exy[1:-1, 1:-1] = 0.5 * ((self.vx[1:, 1:-1] - self.vx[:-1, 1:-1]) / g.dy
-                                 + (self.vy[1:-1, 1:] - self.vy[1:-1, :-1]) / g.dx)
-        exy[0, :], exy[-1, :] = exy[1, :], exy[-2, :]
-        exy[:, 0], exy[:, -1] = exy[:, 1], exy[:, -2]
-        return exx, eyy, exy
+        """``exx``, ``eyy`` at cell centres and ``exy`` at basic nodes (boundary nodes copy the interior
+        neighbour): :func:`fdmm.invariants.strain_rates` without boundary conditions."""
+        s = strain_rates(self.grid, self.vx, self.vy)
+        return s.exx, s.eyy, s.exy
 
 
 def _parse_pressure(grid: Grid, pressure) -> tuple[str | tuple, tuple[int, int], float]:

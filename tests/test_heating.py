@@ -7,7 +7,8 @@ from fdmm.boundary import SideBC, VelocityBCs
 from fdmm.boundary import TemperatureBCs
 from fdmm.energy import EnergySolver
 from fdmm.grid import Grid
-from fdmm.heating import (AdiabaticHeating, HeatingInputError, Radiogenic, ShearHeating, shear_strain_rate_nodes,
+from fdmm.invariants import shear_strain_rate_nodes
+from fdmm.heating import (AdiabaticHeating, HeatingInputError, Radiogenic, ShearHeating,
                           total_heating)
 from fdmm.stokes import StokesSolution, StokesSolver
 
