@@ -147,10 +147,10 @@ def _si_only(v: Any, info: ValidationInfo) -> Any:
 
 
 class UnitsConfig(Section):
-    """``[units]``: the unit system and, for SI, the units used for display (output, plots, logs).
+    """``[units]``: the unit system and, for SI, the units used for display (messages, plots, progress).
 
     Computation is always in the base units (SI: m, s, kg, K, Pa); the display
-    units only scale what is shown.
+    units only scale what is shown; the output files are in SI with their units stated.
     """
 
     system: UnitSystem = Field("si", description="Unit system.")
