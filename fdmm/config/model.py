@@ -17,8 +17,8 @@ from fdmm.config.values import Section, is_number
 from fdmm.config.layout import ShapeEntry
 from fdmm.config.rayleigh import rayleigh_reference
 from fdmm.config.sections import (DomainConfig, InitialTemperatureConfig, InterpolatorConfig, MarkersConfig,
-                                  MaterialConfig, Materials, ModelInfo, OutputConfig, PhysicsConfig, SolverConfig,
-                                  TimeConfig, UnitsConfig)
+                                  MaterialConfig, Materials, ModelInfo, NonlinearConfig, OutputConfig, PhysicsConfig,
+                                  SolverConfig, TimeConfig, UnitsConfig)
 from fdmm.config.sides import BoundaryConfig
 from fdmm.expressions import BUILTIN_CONSTANTS, FUNCTIONS, Expression
 from fdmm.grid import Grid
@@ -87,7 +87,7 @@ class ModelConfig(Section):
         Applied in order after the background material; later shapes win.
     initial_temperature : Expression or None
         ``[initial_temperature] expression``, overriding per-material temperatures.
-    boundary, interpolator, markers, time, output, solver : section objects
+    boundary, interpolator, markers, time, output, solver, nonlinear : section objects
     source : str or None
         Where the model was read from.
     """
@@ -113,6 +113,8 @@ class ModelConfig(Section):
     time: TimeConfig = Field(description="When to stop, step size (required).")
     output: section(OutputConfig) = Field(None, validate_default=True, description="Output.")
     solver: section(SolverConfig) = Field(None, validate_default=True, description="Linear solver.")
+    nonlinear: section(NonlinearConfig) = Field(None, validate_default=True,
+                                                description="Picard iterations of strain-rate-dependent models.")
 
     _source: str | None = PrivateAttr(None)
 

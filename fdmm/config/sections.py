@@ -513,6 +513,32 @@ class SolverConfig(Section):
         "run (docs/solvers.md, 'Viscosity contrast')."))
 
 
+#: What a time step does when its nonlinear iterations miss the tolerance.
+NONLINEAR_FAILURE: tuple[str, ...] = ("stop", "continue")
+OnFailure = choice("nonlinear on_failure", NONLINEAR_FAILURE)
+
+
+class NonlinearConfig(Section):
+    """``[nonlinear]``: the Picard iterations of a time step whose viscosity depends on the strain rate.
+
+    Each iteration evaluates the viscosity at the markers from the current iterate's strain-rate
+    invariant (and pressure), interpolates it to the grid and solves the Stokes equations, until the
+    relative nonlinear residual ``||A(x) x - b(x)|| / ||b(x)||`` of the momentum and continuity
+    equations is at most ``rtol`` or its absolute value at most ``atol`` (docs/rheology.md). Models
+    without a strain-rate-dependent law take one solve and ignore these keys.
+    """
+
+    max_iterations: Integer = Field(20, ge=1, description="Most Stokes solves (Picard iterations) per time step.")
+    rtol: float = Field(1e-5, gt=0.0, lt=1.0, allow_inf_nan=False, description=(
+        "Relative nonlinear residual ||A(x) x - b(x)|| / ||b(x)|| (2-norm) at or below which the iterations stop."))
+    atol: float | None = Field(None, gt=0.0, allow_inf_nan=False, description=(
+        "Absolute nonlinear residual ||A(x) x - b(x)|| (2-norm; Pa/m in SI models) at or below which the "
+        "iterations stop; default none (only rtol)."))
+    on_failure: OnFailure = Field("stop", description=(
+        "When max_iterations solves miss the tolerances: 'stop' the run with an error, or 'continue' with a "
+        "warning (counted in diagnostics.csv, column nonlinear_unconverged)."))
+
+
 TemperatureExpression = expression(("x", "y"), numbers=True)
 
 
