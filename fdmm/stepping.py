@@ -44,6 +44,7 @@ from fdmm.invariants import Invariants, invariants
 from fdmm.markers import Markers
 from fdmm.materials import MaterialTable, limit_viscosity
 from fdmm.memory import check_fits
+from fdmm.nonlinear import PicardResult, picard
 from fdmm.population import control_population
 from fdmm.pressure import lithostatic_pressure, total_pressure
 from fdmm.stokes import StokesSolution, StokesSolver
@@ -55,6 +56,7 @@ DIAGNOSTIC_COLUMNS = [
     "repeats", "T_mean", "T_max_change", "heat_content", "nu_top", "nu_bottom",
     "dt_courant", "heating", "heat_flow_left", "heat_flow_right", "heat_flow_bottom", "heat_flow_top",
     "heat_content_start", "subgrid_max_change", "steady_change", "eta_cut_min", "eta_cut_max",
+    "nonlinear_iterations", "nonlinear_residual", "nonlinear_unconverged",
 ]
 class ViscosityRangeError(RuntimeError):
     """The markers' viscosities span more than double precision resolves (see :meth:`Model.marker_properties`)."""
@@ -91,11 +93,16 @@ class EnergyStep:
 
 @dataclass
 class StepResult:
-    """Diagnostics of one step (one row of ``diagnostics.csv``), its Stokes solution and grid fields."""
+    """Diagnostics of one step (one row of ``diagnostics.csv``), its Stokes solution and grid fields.
+
+    ``nonlinear`` holds the step's nonlinear iterations (:class:`fdmm.nonlinear.PicardResult`: the
+    residual history, ``residuals``); ``None`` for a snapshot.
+    """
 
     row: dict
     solution: StokesSolution
     fields: GridFields
+    nonlinear: PicardResult | None = None
 
 
 class Model:
@@ -300,12 +307,35 @@ class Model:
         The invariant ``e_II`` of the previous step's Stokes solve (:attr:`strain_rate`, at the
         cell centres), interpolated to the markers' present positions by the model's interpolator
         (``to_markers``, as :meth:`marker_pressure`) and kept ``>= 0``. ``None`` before the first
-        solve: the laws take their reference strain rate ``e_ref`` (:mod:`fdmm.creep`). One Picard
-        step per time step: the viscosity of a step follows the flow of the step before.
+        solve: the laws take their reference strain rate ``e_ref`` (:mod:`fdmm.creep`). This is the
+        first Picard iterate of a step; :func:`fdmm.nonlinear.picard` iterates from it.
         """
         if self.strain_rate is None:
             return None
         return np.maximum(self.interpolator.to_markers(self.strain_rate, self.grid, "centres", self.markers), 0.0)
+
+    def marker_viscosity(self, strain_rate: np.ndarray, pressure: np.ndarray | None = None) -> np.ndarray:
+        """The markers' viscosity at the grid strain rate ``strain_rate`` (and ``pressure``), both at the centres.
+
+        One Picard iteration's evaluation (:mod:`fdmm.nonlinear`): ``e_II`` and the total pressure of
+        an iterate interpolated to the markers as :meth:`marker_strain_rate` and :meth:`marker_pressure`
+        do, the viscosity laws, the cut-offs and the span check of :meth:`marker_properties`.
+        ``pressure`` is needed when a law depends on it.
+        """
+        g, m, to_markers = self.grid, self.markers, self.interpolator.to_markers
+        E = np.maximum(to_markers(strain_rate, g, "centres", m), 0.0)
+        P = to_markers(pressure, g, "centres", m) if self.needs_pressure else None
+        eta = self.materials.evaluate(m.fields["phase"], m.fields.get("T"), P, properties=["viscosity"],
+                                      e_II=E)["viscosity"]
+        ph = self.config.physics
+        eta, *self.viscosity_cut = limit_viscosity(eta, ph.eta_min, ph.eta_max)
+        self._check_viscosity_span(eta)
+        return eta
+
+    def viscosity_fields(self, eta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The markers' viscosity ``eta`` interpolated to the nodes (``eta_s``) and the centres (``eta_n``)."""
+        g, m, it = self.grid, self.markers, self.interpolator
+        return it.to_grid(m, eta, g, "nodes", self.averaging), it.to_grid(m, eta, g, "centres", self.averaging)
 
     def invariants(self, sol: StokesSolution, fields: GridFields | None = None) -> Invariants:
         """The strain-rate (and, with ``fields``, stress) invariants of a Stokes solution.
@@ -331,9 +361,9 @@ class Model:
         interpolation is a pass over every marker.
         """
         g, m, it = self.grid, self.markers, self.interpolator
+        eta_s, eta_n = self.viscosity_fields(props["viscosity"])
         out = GridFields(
-            eta_s=it.to_grid(m, props["viscosity"], g, "nodes", self.averaging),
-            eta_n=it.to_grid(m, props["viscosity"], g, "centres", self.averaging),
+            eta_s=eta_s, eta_n=eta_n,
             rho_vx=it.to_grid(m, props["density"], g, "vx"),
             rho_vy=it.to_grid(m, props["density"], g, "vy"),
         )
@@ -484,6 +514,11 @@ class Model:
             check_velocity_boundary(self.config, self.grid, self.time)
             self.stokes.set_bcs(self.config.velocity_bcs(self.time))
         sol = self.solve_stokes(fields)
+        nonlinear = PicardResult(sol, fields, None, [sol.residual], [math.nan])
+        if self.needs_strain_rate:  # the system depends on its solution: iterate to its own viscosity
+            nonlinear = picard(self, fields, sol)
+            sol, fields = nonlinear.solution, nonlinear.fields
+            props["viscosity"] = nonlinear.viscosity
         c3 = time.perf_counter()
         dt = self.time_step(sol, end_time, fields)
         row: dict[str, Any] = {"repeats": 0, "dt_courant": dt}
@@ -528,8 +563,10 @@ class Model:
             "markers": len(self.markers), "markers_added": pop.added, "markers_removed": pop.removed,
             "stokes_residual": sol.residual, "t_properties": c1 - c0, "t_to_grid": c2 - c1, "t_solve": c3 - c2,
             "t_energy": c4 - c3, "t_to_markers": c5 - c4, "t_advect": c6 - c5, "t_population": c7 - c6,
+            "nonlinear_iterations": nonlinear.iterations, "nonlinear_residual": nonlinear.residuals[-1],
+            "nonlinear_unconverged": int(not nonlinear.converged),
         })
         ph = self.config.physics
         if ph.eta_min is not None or ph.eta_max is not None:  # the columns stay empty without cut-offs
             row["eta_cut_min"], row["eta_cut_max"] = self.viscosity_cut
-        return StepResult(row, sol, fields)
+        return StepResult(row, sol, fields, nonlinear)

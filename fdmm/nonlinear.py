@@ -1,0 +1,183 @@
+"""Picard iterations of a time step whose viscosity depends on the strain rate (issue #13, item 5).
+
+One iteration, from the Stokes solution ``x_k`` (velocities and pressure) and the fields it
+was solved with::
+
+    x_k --invariants--> e_II (cell centres), and the total pressure (pressure-dependent laws)
+    e_II, P --to_markers--> the markers' viscosity (fdmm.materials, cut-offs applied)
+    viscosity --to_grid--> eta_s (nodes), eta_n (centres)            (the viscosity of x_k)
+    assemble A(x_k), b(x_k) with them; r_k = ||A(x_k) x_k - b(x_k)|| / ||b(x_k)||
+    r_k <= rtol (or ||A(x_k) x_k - b(x_k)|| <= atol): stop, x_k and its viscosity are the step's
+    else solve A(x_k) x_{k+1} = b(x_k) (the linear solver refactorises: same pattern)
+
+The norm is the 2-norm over every row of the assembled system (:class:`fdmm.stokes.StokesSystem`):
+the x- and y-momentum rows at the interior velocity points and the continuity rows, which the
+assembler scales by ``kcont`` so that all rows are forces per unit volume (Pa/m in SI models);
+``b`` holds the buoyancy and the boundary terms. The viscosity is evaluated where the time step
+evaluates it, at the markers, and re-interpolated each iteration, so that the converged
+solution is the one the step's own data path would give for its viscosity.
+
+Only the viscosity is re-evaluated: density and the thermal properties keep the values of the
+start of the step. Models without a strain-rate-dependent law take one solve (their system does
+not depend on the solution) and skip all of this.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from fdmm.fields import GridFields
+from fdmm.stokes import StokesAssembler, StokesSolution
+
+if TYPE_CHECKING:  # pragma: no cover
+    from fdmm.stepping import Model
+
+
+class NonlinearConvergenceError(RuntimeError):
+    """A time step's Picard iterations missed ``nonlinear.rtol`` / ``atol`` in ``max_iterations`` solves."""
+
+
+class NonlinearConvergenceWarning(RuntimeWarning):
+    """As :class:`NonlinearConvergenceError`, with ``nonlinear.on_failure = "continue"``: the run goes on."""
+
+
+@dataclass
+class PicardResult:
+    """The outcome of a time step's nonlinear iterations.
+
+    Attributes
+    ----------
+    solution : StokesSolution
+        The last Stokes solution ``x_k``.
+    fields : GridFields
+        The grid fields with the viscosity of ``x_k`` (what the rest of the step uses).
+    viscosity : ndarray or None
+        The markers' viscosity of ``x_k`` (``None``: the start-of-step one, a single solve).
+    residuals : list of float
+        The relative nonlinear residual of every solution ``x_1 .. x_k`` at its own viscosity (a
+        model without strain-rate-dependent laws: the linear solve's relative residual, one entry).
+    absolute : list of float
+        The same residuals unscaled, ``||A(x) x - b(x)||``.
+    converged : bool
+    """
+
+    solution: StokesSolution
+    fields: GridFields
+    viscosity: np.ndarray | None
+    residuals: list = field(default_factory=list)
+    absolute: list = field(default_factory=list)
+    converged: bool = True
+
+    @property
+    def iterations(self) -> int:
+        """The number of Stokes solves of the step."""
+        return len(self.residuals)
+
+
+def solution_vector(assembler: StokesAssembler, system, sol: StokesSolution) -> np.ndarray:
+    """The unknown vector of ``system`` that ``sol`` corresponds to (the inverse of ``system.unpack``).
+
+    The pressure unknowns are ``p / kcont`` with ``system``'s own ``kcont``; with the zero-mean
+    pressure option the eliminated reference cell's pressure is zero in the system, so ``sol.p``
+    (shifted to zero mean by ``unpack``) is shifted back by that cell's value.
+    """
+    num = system.numbering
+    x = np.zeros(system.matrix.shape[0])
+    p = sol.p
+    if system.pressure == "mean":
+        ix, iy = num.ref_cell
+        p = p - p[iy, ix]
+    for ids, values in ((num.vx, sol.vx), (num.vy, sol.vy), (num.p, p / system.kcont)):
+        m = ids >= 0
+        x[ids[m]] = values[m]
+    return x
+
+
+def nonlinear_residual(assembler: StokesAssembler, fields: GridFields, gravity,
+                       sol: StokesSolution) -> tuple[float, float]:
+    """``||A x - b|| / ||b||`` and ``||A x - b||`` (2-norms) of ``sol`` in the system of ``fields``.
+
+    Parameters
+    ----------
+    assembler : StokesAssembler
+        The model's assembler (its boundary conditions; the pattern is cached there).
+    fields : GridFields
+        The grid fields with the viscosity evaluated at ``sol``.
+    gravity : (float, float)
+    sol : StokesSolution
+
+    Returns
+    -------
+    relative, absolute : float
+    """
+    system = assembler.assemble(fields.eta_s, fields.eta_n, fields.rho_vx, fields.rho_vy, gravity)
+    r = system.matrix @ solution_vector(assembler, system, sol) - system.rhs
+    absolute = float(np.linalg.norm(r))
+    bnorm = float(np.linalg.norm(system.rhs))
+    return (absolute / bnorm if bnorm > 0 else absolute), absolute
+
+
+def picard(model: "Model", fields: GridFields, sol: StokesSolution) -> PicardResult:
+    """Iterate a time step's Stokes solve to its own viscosity (see the module notes).
+
+    Parameters
+    ----------
+    model : fdmm.stepping.Model
+        The model; its state (the last step's strain rate and pressure) is not changed.
+    fields : GridFields
+        The start-of-step grid fields (viscosity from the last step's ``e_II``, or ``e_ref``).
+    sol : StokesSolution
+        Their Stokes solution ``x_1``.
+
+    Returns
+    -------
+    PicardResult
+
+    Raises
+    ------
+    NonlinearConvergenceError
+        ``max_iterations`` solves missed the tolerances and ``on_failure = "stop"``.
+    """
+    cfg = model.config.nonlinear
+    gravity = model.config.physics.gravity
+    out = PicardResult(sol, fields, None)
+    while True:
+        e_II = model.invariants(out.solution).e_II_centres
+        p = model.pressures(out.fields, out.solution)[0] if model.needs_pressure else None
+        out.viscosity = model.marker_viscosity(e_II, p)
+        eta_s, eta_n = model.viscosity_fields(out.viscosity)
+        out.fields = replace(out.fields, eta_s=eta_s, eta_n=eta_n)
+        rel, absolute = nonlinear_residual(model.stokes.assembler, out.fields, gravity, out.solution)
+        out.residuals.append(rel)
+        out.absolute.append(absolute)
+        if rel <= cfg.rtol or (cfg.atol is not None and absolute <= cfg.atol):
+            return out
+        if out.iterations >= cfg.max_iterations:
+            break
+        out.solution = model.solve_stokes(out.fields)
+    out.converged = False
+    message = failure_message(model.step + 1, out, cfg)
+    if cfg.on_failure == "stop":
+        raise NonlinearConvergenceError(message)
+    warnings.warn(message, NonlinearConvergenceWarning, stacklevel=2)
+    return out
+
+
+def failure_message(step: int, out: PicardResult, cfg) -> str:
+    """The one-line account of a step whose iterations missed the tolerances."""
+    history = ", ".join(f"{r:.3g}" for r in out.residuals)
+    atol = ("" if cfg.atol is None
+            else f" nor the absolute residual {out.absolute[-1]:.3g} <= nonlinear.atol = {cfg.atol:g}")
+    action = "the run stops" if cfg.on_failure == "stop" else "the run continues (nonlinear.on_failure = 'continue')"
+    return (f"step {step}: the Picard iterations did not converge in nonlinear.max_iterations = "
+            f"{cfg.max_iterations} Stokes solves: relative nonlinear residual history [{history}], last not <= nonlinear.rtol = "
+            f"{cfg.rtol:g}{atol}; {action}. Raise nonlinear.max_iterations, loosen nonlinear.rtol / nonlinear.atol, "
+            "or set nonlinear.on_failure = 'continue' (docs/rheology.md, 'Picard iterations')")
+
+
+__all__ = ["PicardResult", "picard", "nonlinear_residual", "solution_vector", "NonlinearConvergenceError",
+           "NonlinearConvergenceWarning"]
