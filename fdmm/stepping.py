@@ -7,7 +7,9 @@ Data flow of :meth:`Model.advance`::
     markers --interpolator.to_grid--> eta_s (nodes), eta_n (centres), rho (vx, vy points),
                                      rho Cp, k, H, T (centres; thermal models)
     grid fields --stokes--> vx, vy, p
-    vx, vy --invariants (fdmm.invariants)--> e_II at the centres (creep laws: the next step's input)
+    (creep laws) Picard iterations (fdmm.nonlinear): e_II (and P) of the iterate -> markers' viscosity
+              -> eta_s, eta_n -> nonlinear residual; solve again until it is below nonlinear.rtol / atol
+    vx, vy --invariants (fdmm.invariants)--> e_II at the centres (creep laws: the next step's first iterate)
     dt = min(Courant limit, max_dt, time left)
     (thermal) heating terms -> energy solve -> dT on the grid; if max |dT| exceeds the
               allowed change, dt is cut in proportion and the energy step repeated

@@ -206,8 +206,8 @@ def test_bad_nonlinear_keys_are_refused(table, words):
 def test_defaults():
     cfg = load_model(tomllib.loads(channel(11, "")))
     nl = cfg.nonlinear
-    assert (nl.max_iterations, nl.rtol, nl.atol, nl.on_failure) == (20, 1e-5, None, "stop")
+    assert (nl.max_iterations, nl.rtol, nl.atol, nl.on_failure) == (20, 1e-6, None, "stop")
     with warnings.catch_warnings():
         warnings.simplefilter("error", NonlinearConvergenceWarning)
         result = Model(cfg).advance()
-    assert result.nonlinear.converged and result.nonlinear.residuals[-1] <= 1e-5
+    assert result.nonlinear.converged and result.nonlinear.residuals[-1] <= 1e-6

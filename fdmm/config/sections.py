@@ -529,7 +529,7 @@ class NonlinearConfig(Section):
     """
 
     max_iterations: Integer = Field(20, ge=1, description="Most Stokes solves (Picard iterations) per time step.")
-    rtol: float = Field(1e-5, gt=0.0, lt=1.0, allow_inf_nan=False, description=(
+    rtol: float = Field(1e-6, gt=0.0, lt=1.0, allow_inf_nan=False, description=(
         "Relative nonlinear residual ||A(x) x - b(x)|| / ||b(x)|| (2-norm) at or below which the iterations stop."))
     atol: float | None = Field(None, gt=0.0, allow_inf_nan=False, description=(
         "Absolute nonlinear residual ||A(x) x - b(x)|| (2-norm; Pa/m in SI models) at or below which the "
