@@ -211,3 +211,20 @@ def test_defaults():
         warnings.simplefilter("error", NonlinearConvergenceWarning)
         result = Model(cfg).advance()
     assert result.nonlinear.converged and result.nonlinear.residuals[-1] <= 1e-6
+
+
+def test_the_iterations_refactorise_on_the_first_analysis():
+    """The pattern is unchanged between iterations: one full factorisation, then refactorisations only."""
+    model = channel_model(11, "rtol = 1e-6")
+    calls = {"factorize": 0, "refactorize": 0}
+    for name in calls:
+        original = getattr(model.stokes.linear, name)
+
+        def counted(A, _original=original, _name=name):
+            calls[_name] += 1
+            return _original(A)
+
+        setattr(model.stokes.linear, name, counted)
+    result = model.advance()
+    assert result.nonlinear.iterations > 2
+    assert calls == {"factorize": 1, "refactorize": result.nonlinear.iterations - 1}
