@@ -172,11 +172,14 @@ def failure_message(step: int, out: PicardResult, cfg) -> str:
     history = ", ".join(f"{r:.3g}" for r in out.residuals)
     atol = ("" if cfg.atol is None
             else f" nor the absolute residual {out.absolute[-1]:.3g} <= nonlinear.atol = {cfg.atol:g}")
-    action = "the run stops" if cfg.on_failure == "stop" else "the run continues (nonlinear.on_failure = 'continue')"
+    if cfg.on_failure == "stop":
+        action = "the run stops. Raise nonlinear.max_iterations, loosen nonlinear.rtol / nonlinear.atol, or set "
+        action += "nonlinear.on_failure = 'continue'"
+    else:
+        action = "the run continues (nonlinear.on_failure = 'continue')"
     return (f"step {step}: the Picard iterations did not converge in nonlinear.max_iterations = "
-            f"{cfg.max_iterations} Stokes solves: relative nonlinear residual history [{history}], last not <= nonlinear.rtol = "
-            f"{cfg.rtol:g}{atol}; {action}. Raise nonlinear.max_iterations, loosen nonlinear.rtol / nonlinear.atol, "
-            "or set nonlinear.on_failure = 'continue' (docs/rheology.md, 'Picard iterations')")
+            f"{cfg.max_iterations} Stokes solves: relative nonlinear residual history [{history}], last not "
+            f"<= nonlinear.rtol = {cfg.rtol:g}{atol}; {action} (docs/rheology.md, 'Picard iterations')")
 
 
 __all__ = ["PicardResult", "picard", "nonlinear_residual", "solution_vector", "NonlinearConvergenceError",
