@@ -51,8 +51,8 @@ from fdmm.config.model import ModelConfig
 from fdmm.config.overrides import apply_overrides
 from fdmm.config.rayleigh import rayleigh_number
 from fdmm.config.sections import (ADIABATIC_FORMS, DEFAULT_OUTPUT_FIELDS, OUTSIDE_POLICIES, DomainConfig,
-                                  InterpolatorConfig, MarkersConfig, MaterialConfig, ModelInfo, OutputConfig,
-                                  PhysicsConfig, SolverConfig, TimeConfig, UnitsConfig)
+                                  InterpolatorConfig, MarkersConfig, MaterialConfig, ModelInfo, NonlinearConfig,
+                                  OutputConfig, PhysicsConfig, SolverConfig, TimeConfig, UnitsConfig)
 from fdmm.config.sides import BoundaryConfig, TemperatureSideConfig, VelocitySideConfig
 from fdmm.config.temperature import initial_temperature
 from fdmm.config.toml import dumps_toml
@@ -62,7 +62,7 @@ __all__ = [
     "ConfigError", "load_model", "apply_overrides", "builtin_models", "layout_phase", "initial_temperature",
     "rayleigh_number", "parse_time", "dumps_toml", "ModelConfig", "ModelInfo", "DomainConfig", "UnitsConfig",
     "PhysicsConfig", "MaterialConfig", "BoundaryConfig", "VelocitySideConfig", "TemperatureSideConfig",
-    "InterpolatorConfig", "MarkersConfig", "TimeConfig", "OutputConfig", "SolverConfig", "Shape", "SHAPES",
+    "InterpolatorConfig", "MarkersConfig", "TimeConfig", "OutputConfig", "SolverConfig", "NonlinearConfig", "Shape", "SHAPES",
     "AllShape", "Rectangle", "Circle", "Polygon", "Layer", "ExpressionShape", "YEAR", "TIME_UNITS",
     "LENGTH_UNITS", "VELOCITY_UNITS", "UNIT_SYSTEMS", "OUTSIDE_POLICIES", "ADIABATIC_FORMS",
     "DEFAULT_OUTPUT_FIELDS",
