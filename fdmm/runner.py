@@ -393,7 +393,7 @@ class Runner:
         """
         step = self.model.step
         if step == 0 or getattr(self, "_last_checkpoint_step", None) == step:
-            said = f"{exc} (step {step + 1})"
+            said = str(exc) if str(exc).startswith(f"step {step + 1}:") else f"{exc} (step {step + 1})"
         else:
             path = self.checkpoint()
             said = (f"{exc} (step {step + 1}; the state before it is in {path}: "
