@@ -27,9 +27,9 @@ The stress invariants use the grid viscosities of the same points: ``tau_II = 2 
 at the centres and ``2 eta_s e_II`` at the nodes (a purely viscous rheology,
 ``tau_ij = 2 eta e_ij``).
 
-On boundary nodes ``exy`` takes the Stokes ghost values when the velocity boundary
-conditions are given (zero on a free-slip wall), else copies the interior neighbour (first
-order there); see :func:`shear_strain_rate_nodes`.
+On boundary nodes ``exy`` takes the velocity boundary conditions when they are given: zero on
+a free-slip wall, a second-order one-sided difference on a wall of prescribed velocity; else it
+copies the interior neighbour (first order there); see :func:`shear_strain_rate_nodes`.
 """
 
 from __future__ import annotations
@@ -67,10 +67,10 @@ def shear_strain_rate_nodes(grid: Grid, vx: np.ndarray, vy: np.ndarray, velocity
     vx, vy : ndarray
         Staggered velocities (shapes ``grid.shape("vx")``, ``grid.shape("vy")``).
     velocity_bcs : fdmm.boundary.VelocityBCs, optional
-        With the Stokes boundary conditions, the boundary nodes use the same ghost
-        values as the Stokes assembly (``v_ghost = s v_inside + 2 v_b``: zero
-        ``e_xy`` on a free-slip wall). Without, a boundary node copies its interior
-        neighbour (first order there).
+        With the Stokes boundary conditions, the wall's normal derivative is exact on a
+        free-slip wall (zero ``e_xy``) and second order on a wall of prescribed velocity
+        (see ``_ghost``; the Stokes assembly's mirror ``2 v_b - v_inside`` is first order
+        there). Without, a boundary node copies its interior neighbour (first order there).
 
     Returns
     -------
@@ -87,13 +87,27 @@ def shear_strain_rate_nodes(grid: Grid, vx: np.ndarray, vy: np.ndarray, velocity
     nx, ny = g.nx, g.ny
     vxe = np.empty((ny + 1, nx))
     vxe[1:-1] = vx
-    vxe[0] = bc.bottom.ghost_sign * vx[0] + 2.0 * bc.bottom.value("vx", g.xv, np.full(nx, g.y0))
-    vxe[-1] = bc.top.ghost_sign * vx[-1] + 2.0 * bc.top.value("vx", g.xv, np.full(nx, g.y1))
+    vxe[0] = _ghost(bc.bottom, vx[0], vx[1], bc.bottom.value("vx", g.xv, np.full(nx, g.y0)))
+    vxe[-1] = _ghost(bc.top, vx[-1], vx[-2], bc.top.value("vx", g.xv, np.full(nx, g.y1)))
     vye = np.empty((ny, nx + 1))
     vye[:, 1:-1] = vy
-    vye[:, 0] = bc.left.ghost_sign * vy[:, 0] + 2.0 * bc.left.value("vy", np.full(ny, g.x0), g.yv)
-    vye[:, -1] = bc.right.ghost_sign * vy[:, -1] + 2.0 * bc.right.value("vy", np.full(ny, g.x1), g.yv)
+    vye[:, 0] = _ghost(bc.left, vy[:, 0], vy[:, 1], bc.left.value("vy", np.full(ny, g.x0), g.yv))
+    vye[:, -1] = _ghost(bc.right, vy[:, -1], vy[:, -2], bc.right.value("vy", np.full(ny, g.x1), g.yv))
     return 0.5 * ((vxe[1:] - vxe[:-1]) / g.dy + (vye[:, 1:] - vye[:, :-1]) / g.dx)
+
+
+def _ghost(side, v1: np.ndarray, v2: np.ndarray, vb: np.ndarray) -> np.ndarray:
+    """The value beyond a wall, half a cell out, that makes ``(v1 - ghost) / h`` the wall's normal derivative.
+
+    Free slip: the mirror ``v1`` (zero derivative, exact). A prescribed velocity ``vb``: the
+    second-order one-sided derivative from ``vb``, ``v1`` (h/2 inside) and ``v2`` (3h/2 inside),
+    ``(-8 vb + 9 v1 - v2) / (3 h)``, i.e. ``ghost = (8 vb - 6 v1 + v2) / 3``. (The Stokes assembly's
+    mirror ``2 vb - v1`` is first order here: on a power-law channel it put ``e_II`` in the wall
+    row of cells 1.7 % off at 41 nodes, against 0.08 % inside.)
+    """
+    if side.ghost_sign > 0:
+        return side.ghost_sign * v1 + 2.0 * vb
+    return (8.0 * vb - 6.0 * v1 + v2) / 3.0
 
 
 def strain_rates(grid: Grid, vx: np.ndarray, vy: np.ndarray, velocity_bcs=None) -> StrainRates:

@@ -342,8 +342,8 @@ class Model:
     def invariants(self, sol: StokesSolution, fields: GridFields | None = None) -> Invariants:
         """The strain-rate (and, with ``fields``, stress) invariants of a Stokes solution.
 
-        ``exy`` on the boundary nodes takes the Stokes ghost values of the model's velocity
-        boundary conditions (:func:`fdmm.invariants.invariants`).
+        ``exy`` on the boundary nodes takes the model's velocity boundary conditions
+        (:func:`fdmm.invariants.invariants`).
         """
         eta_n, eta_s = (None, None) if fields is None else (fields.eta_n, fields.eta_s)
         return invariants(self.grid, sol.vx, sol.vy, eta_n, eta_s, velocity_bcs=self.stokes.assembler.bcs)

@@ -95,3 +95,19 @@ def test_manufactured_field_converges_at_second_order():
     assert np.all(orders[:, 0] > 1.9), orders  # centres
     assert np.all(orders[:, 1] > 1.9), orders  # nodes
     assert errs[-1, 0] < 1e-3
+
+
+def test_the_wall_shear_rate_of_a_prescribed_velocity_is_second_order():
+    """A parabolic flow vx = y (1 - y) between no-slip walls: the one-sided wall difference
+    (-8 vb + 9 v1 - v2) / (3 h) is exact for it (dvx/dy = 1 - 2y), where the Stokes mirror 2 vb - v1 is
+    off by h/2 in the derivative (first order)."""
+    from fdmm.boundary import SideBC, VelocityBCs
+    from fdmm.invariants import shear_strain_rate_nodes
+
+    grid = Grid(9, 11, 0.0, 1.0, 0.0, 1.0)
+    vx = np.broadcast_to(grid.yc[:, None] * (1 - grid.yc[:, None]), grid.shape("vx")).copy()
+    vy = np.zeros(grid.shape("vy"))
+    bcs = VelocityBCs(left="free_slip", right="free_slip", bottom=SideBC("no_slip"), top=SideBC("no_slip"))
+    exy = shear_strain_rate_nodes(grid, vx, vy, bcs)
+    np.testing.assert_allclose(exy[0], 0.5, rtol=1e-12)   # 0.5 dvx/dy at y = 0
+    np.testing.assert_allclose(exy[-1], -0.5, rtol=1e-12)  # at y = 1

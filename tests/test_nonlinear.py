@@ -124,18 +124,18 @@ def test_picard_converges_below_rtol_with_a_decreasing_residual(runs):
 
 
 def test_the_power_law_profile_converges_with_resolution(runs):
-    """Measured (RMS relative error of vx): 3.62e-4, 1.71e-4, 6.17e-5 on 11, 21, 41 nodes, orders 1.08 and
-    1.47 (1.70 from 41 to 81 nodes: 1.90e-5), rising towards 2. The linear control with the exact viscosity
-    on the same markers is second order (7.68e-5, 1.93e-5, 4.71e-6: orders 2.00, 2.03): what is left is the
-    strain rate at the walls, a one-sided difference (first order) in the wall cells' e_II."""
+    """Measured (RMS relative error of vx): 8.68e-5, 3.07e-5, 1.08e-5 on 11, 21, 41 nodes, orders 1.50 and
+    1.51 (1.68 from 41 to 81 nodes: 3.36e-6). With the first-order wall strain rate of the Stokes mirror they
+    were 3.62e-4, 1.71e-4, 6.17e-5 (orders 1.08, 1.47). The linear control with the exact viscosity on the
+    same markers is second order (7.68e-5, 1.93e-5, 4.71e-6: orders 2.00, 2.03); what is left is e_II at the
+    markers between a wall and the first row of centres (docs/rheology.md)."""
     errors = [rms_error(runs[n][0], runs[n][1].solution.vx) for n in NODES]
     control = [rms_error(runs[n][2], runs[n][3].solution.vx) for n in NODES]
     orders = [np.log2(a / b) for a, b in zip(errors, errors[1:])]  # the cell size halves each time
     control_orders = [np.log2(a / b) for a, b in zip(control, control[1:])]
     assert all(o > 1.9 for o in control_orders), control_orders
-    assert orders[0] > 0.95 and orders[1] > 1.35, orders
-    assert orders[1] > orders[0]  # the order rises towards 2 as the wall cells' share shrinks
-    assert errors[-1] < 1e-4
+    assert all(o > 1.4 for o in orders), orders
+    assert errors[-1] < 2e-5
 
 
 def test_one_iteration_and_a_tight_rtol_stops_the_step_with_the_history_and_the_keys():
