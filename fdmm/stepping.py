@@ -149,7 +149,8 @@ class Model:
         self.markers.sort(self.grid)
         #: The total pressure of the last step's Stokes solve at the cell centres (:mod:`fdmm.pressure`),
         #: which pressure-dependent laws take at the next step; ``None`` before the first step (and after
-        #: a restart from a checkpoint without it): the lithostatic pressure is taken then.
+        #: a restart from a checkpoint without it): the lithostatic pressure is taken then. Kept (and
+        #: checkpointed) only when a law needs it.
         self.pressure: np.ndarray | None = None
         self.needs_pressure = self.materials.needs_pressure()
         #: The strain-rate invariant ``e_II`` of the last step's Stokes solve at the cell centres
@@ -254,10 +255,16 @@ class Model:
         P = self.marker_pressure() if self.needs_pressure else None
         E = self.marker_strain_rate() if self.needs_strain_rate else None
         out = self.materials.evaluate(self.markers.fields["phase"], T, P, properties=props, e_II=E)
-        ph = self.config.physics
-        out["viscosity"], *self.viscosity_cut = limit_viscosity(out["viscosity"], ph.eta_min, ph.eta_max)
-        self._check_viscosity_span(out["viscosity"])
+        out["viscosity"] = self._limited(out["viscosity"])
         return out
+
+    def _limited(self, eta: np.ndarray) -> np.ndarray:
+        """The markers' viscosity ``eta`` with the cut-offs applied (counted in :attr:`viscosity_cut`) and
+        its span checked (:meth:`_check_viscosity_span`)."""
+        ph = self.config.physics
+        eta, *self.viscosity_cut = limit_viscosity(eta, ph.eta_min, ph.eta_max)
+        self._check_viscosity_span(eta)
+        return eta
 
     def _check_viscosity_span(self, eta: np.ndarray) -> None:
         """Refuse markers' viscosities that span more than ``1/eps`` (4.5e15): no solve resolves them.
@@ -286,35 +293,37 @@ class Model:
             "resolves the flow; limit the span with physics.eta_min / physics.eta_max (docs/solvers.md, "
             "'Viscosity contrast')")
 
-    def marker_pressure(self) -> np.ndarray:
+    def marker_pressure(self, grid_p: np.ndarray | None = None) -> np.ndarray:
         """The pressure the material laws take at the markers (Pa in SI models).
 
-        The total pressure of the previous step's Stokes solve (:attr:`pressure`, at the cell
-        centres), interpolated to the markers' present positions by the model's interpolator
-        (``to_markers``; ``mic``: bilinear from the centres, Gerya 2010); before the first
-        step, or after a restart from a checkpoint that holds no pressure, the lithostatic
+        ``grid_p`` (at the cell centres; default: the total pressure of the previous step's Stokes
+        solve, :attr:`pressure`), interpolated to the markers' present positions by the model's
+        interpolator (``to_markers``; ``mic``: bilinear from the centres, Gerya 2010); before the
+        first step, or after a restart from a checkpoint that holds no pressure, the lithostatic
         pressure of the markers' density (:func:`fdmm.pressure.lithostatic_pressure`).
         """
         g, m = self.grid, self.markers
-        grid_p = self.pressure
+        grid_p = self.pressure if grid_p is None else grid_p
         if grid_p is None:
             rho = self.materials.evaluate_property("density", m.fields["phase"], m.fields.get("T"))
             grid_p = lithostatic_pressure(g, self.interpolator.to_grid(m, rho, g, "vy"),
                                           self.config.physics.gravity[1])
         return self.interpolator.to_markers(grid_p, g, "centres", m)
 
-    def marker_strain_rate(self) -> np.ndarray | None:
+    def marker_strain_rate(self, grid_e: np.ndarray | None = None) -> np.ndarray | None:
         """The strain-rate invariant the creep laws take at the markers (1/s in SI models), or ``None``.
 
-        The invariant ``e_II`` of the previous step's Stokes solve (:attr:`strain_rate`, at the
-        cell centres), interpolated to the markers' present positions by the model's interpolator
-        (``to_markers``, as :meth:`marker_pressure`) and kept ``>= 0``. ``None`` before the first
-        solve: the laws take their reference strain rate ``e_ref`` (:mod:`fdmm.creep`). This is the
-        first Picard iterate of a step; :func:`fdmm.nonlinear.picard` iterates from it.
+        ``grid_e`` (at the cell centres; default: the invariant ``e_II`` of the previous step's
+        Stokes solve, :attr:`strain_rate`), interpolated to the markers' present positions by the
+        model's interpolator (``to_markers``, as :meth:`marker_pressure`) and kept ``>= 0``.
+        ``None`` before the first solve: the laws take their reference strain rate ``e_ref``
+        (:mod:`fdmm.creep`). The default is the first Picard iterate of a step;
+        :func:`fdmm.nonlinear.picard` iterates from it.
         """
-        if self.strain_rate is None:
+        grid_e = self.strain_rate if grid_e is None else grid_e
+        if grid_e is None:
             return None
-        return np.maximum(self.interpolator.to_markers(self.strain_rate, self.grid, "centres", self.markers), 0.0)
+        return np.maximum(self.interpolator.to_markers(grid_e, self.grid, "centres", self.markers), 0.0)
 
     def marker_viscosity(self, strain_rate: np.ndarray, pressure: np.ndarray | None = None) -> np.ndarray:
         """The markers' viscosity at the grid strain rate ``strain_rate`` (and ``pressure``), both at the centres.
@@ -324,15 +333,11 @@ class Model:
         do, the viscosity laws, the cut-offs and the span check of :meth:`marker_properties`.
         ``pressure`` is needed when a law depends on it.
         """
-        g, m, to_markers = self.grid, self.markers, self.interpolator.to_markers
-        E = np.maximum(to_markers(strain_rate, g, "centres", m), 0.0)
-        P = to_markers(pressure, g, "centres", m) if self.needs_pressure else None
+        m = self.markers
+        P = self.marker_pressure(pressure) if self.needs_pressure else None
         eta = self.materials.evaluate(m.fields["phase"], m.fields.get("T"), P, properties=["viscosity"],
-                                      e_II=E)["viscosity"]
-        ph = self.config.physics
-        eta, *self.viscosity_cut = limit_viscosity(eta, ph.eta_min, ph.eta_max)
-        self._check_viscosity_span(eta)
-        return eta
+                                      e_II=self.marker_strain_rate(strain_rate))["viscosity"]
+        return self._limited(eta)
 
     def viscosity_fields(self, eta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The markers' viscosity ``eta`` interpolated to the nodes (``eta_s``) and the centres (``eta_n``)."""
@@ -555,7 +560,8 @@ class Model:
         self.markers.sort(self.grid)
         c7 = time.perf_counter()
         # What the next step's laws take, set only now: a step that fails leaves the model as it was.
-        self.pressure = self.pressures(fields, sol)[0]
+        if self.needs_pressure:
+            self.pressure = self.pressures(fields, sol)[0]
         if self.needs_strain_rate:
             self.strain_rate = self.invariants(sol).e_II_centres
         self.time += dt
