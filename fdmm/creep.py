@@ -31,9 +31,9 @@ MPa-based units, are folded into the prefactor by the user:
 
 **No flow yet.** Where ``e_II`` is not given (the first step: no Stokes solve yet) or is zero
 (a model at rest), dislocation creep takes the reference strain rate ``e_ref`` (default
-1e-15, 1/s in SI models; in the model's own units otherwise). In a run ``e_II`` is the previous
-step's invariant at the markers (:meth:`fdmm.stepping.Model.marker_strain_rate`): one Picard
-step per time step, until a nonlinear solver iterates (docs/rheology.md).
+1e-15, 1/s in SI models; in the model's own units otherwise). In a run a step starts from the
+previous step's invariant at the markers (:meth:`fdmm.stepping.Model.marker_strain_rate`) and
+its Picard iterations (:mod:`fdmm.nonlinear`) take each iterate's own (docs/rheology.md).
 
 All three need ``T > 0`` (kelvin) and, with a non-zero activation volume ``V``, the pressure;
 optional cut-offs ``min`` and ``max`` apply to the result (``physics.eta_min`` / ``eta_max``
@@ -110,6 +110,11 @@ class _Creep(Law):
             problem = f"needs absolute temperature T > 0 (K); got T = {_fmt(float(T.min()))}"
         return problem
 
+    @property
+    def A_invariant(self) -> float:
+        """The prefactor of the invariant form (Pa^-n s^-1; diffusion creep Pa^-1 m^m s^-1)."""
+        return self._A
+
     def log_viscosity(self, T, P=None, e_II=None) -> np.ndarray:  # pragma: no cover
         """``ln eta`` before the cut-offs."""
         raise NotImplementedError
@@ -184,11 +189,6 @@ class DislocationCreep(_Creep):
         _check_limits(self, p)
         _raise(self.law, p)
 
-    @property
-    def A_invariant(self) -> float:
-        """The prefactor of the invariant form (Pa^-n s^-1)."""
-        return self._A
-
     def log_viscosity(self, T, P=None, e_II=None) -> np.ndarray:
         """``ln eta`` before the cut-offs."""
         T = np.asarray(T, dtype=float)
@@ -242,11 +242,6 @@ class DiffusionCreep(_Creep):
         object.__setattr__(self, "_A", _prefactor(vars(self), 1.0, p))
         _check_limits(self, p)
         _raise(self.law, p)
-
-    @property
-    def A_invariant(self) -> float:
-        """The prefactor of the invariant form (Pa^-1 m^m s^-1)."""
-        return self._A
 
     def log_viscosity(self, T, P=None, e_II=None) -> np.ndarray:
         """``ln eta`` before the cut-offs (``e_II`` is not used: the law is linear)."""
