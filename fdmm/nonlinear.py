@@ -115,6 +115,11 @@ def nonlinear_residual(assembler: StokesAssembler, fields: GridFields, gravity,
     relative, absolute : float
     """
     system = assembler.assemble(fields.eta_s, fields.eta_n, fields.rho_vx, fields.rho_vy, gravity)
+    return _residual(assembler, system, sol)
+
+
+def _residual(assembler: StokesAssembler, system, sol: StokesSolution) -> tuple[float, float]:
+    """``||A x - b|| / ||b||`` and ``||A x - b||`` of ``sol`` in an assembled ``system``."""
     r = system.matrix @ solution_vector(assembler, system, sol) - system.rhs
     absolute = float(np.linalg.norm(r))
     bnorm = float(np.linalg.norm(system.rhs))
@@ -150,15 +155,16 @@ def picard(model: "Model", fields: GridFields, sol: StokesSolution) -> PicardRes
         p = model.pressures(out.fields, out.solution)[0] if model.needs_pressure else None
         out.viscosity = model.marker_viscosity(e_II, p)
         eta_s, eta_n = model.viscosity_fields(out.viscosity)
-        out.fields = replace(out.fields, eta_s=eta_s, eta_n=eta_n)
-        rel, absolute = nonlinear_residual(model.stokes.assembler, out.fields, gravity, out.solution)
+        out.fields = f = replace(out.fields, eta_s=eta_s, eta_n=eta_n)
+        system = model.stokes.assembler.assemble(f.eta_s, f.eta_n, f.rho_vx, f.rho_vy, gravity)
+        rel, absolute = _residual(model.stokes.assembler, system, out.solution)
         out.residuals.append(rel)
         out.absolute.append(absolute)
         if rel <= cfg.rtol or (cfg.atol is not None and absolute <= cfg.atol):
             return out
         if out.iterations >= cfg.max_iterations:
             break
-        out.solution = model.solve_stokes(out.fields)
+        out.solution = model.solve_stokes(out.fields, system)  # the system of the residual: assembled once
     out.converged = False
     message = failure_message(model.step + 1, out, cfg)
     if cfg.on_failure == "stop":

@@ -382,10 +382,11 @@ class Model:
                 setattr(out, name, it.to_grid(m, props[OPTIONAL_SOURCES[name]], g, "centres"))
         return out
 
-    def solve_stokes(self, fields: GridFields) -> StokesSolution:
-        """The Stokes solution for the grid fields ``fields`` (with the model's gravity)."""
+    def solve_stokes(self, fields: GridFields, system=None) -> StokesSolution:
+        """The Stokes solution for the grid fields ``fields`` (with the model's gravity); ``system``: their
+        system when it is already assembled (:meth:`fdmm.stokes.StokesSolver.solve`)."""
         return self.stokes.solve(fields.eta_s, fields.eta_n, fields.rho_vx, fields.rho_vy,
-                                 self.config.physics.gravity)
+                                 self.config.physics.gravity, system=system)
 
     def time_step(self, sol: StokesSolution, end_time: float | None, fields: GridFields | None = None) -> float:
         """The step: the Courant limit, capped by ``max_dt`` and by the time left.

@@ -42,7 +42,7 @@ from fdmm import linalg
 from fdmm.boundary import SIDES, VelocityBCs
 from fdmm.grid import Grid, as_field
 from fdmm.invariants import strain_rates
-from fdmm.stokes_accuracy import Refined, missed_tolerance, refine, viscosity_contrast
+from fdmm.stokes_accuracy import Refined, forces, missed_tolerance, refine, viscosity_contrast
 from fdmm.stokes_sparse import Numbering, Pattern, Triplets
 
 
@@ -465,8 +465,12 @@ class StokesSolver:
             raise StokesInputError(f"bcs must be a VelocityBCs, got {type(bcs).__name__}")
         self.assembler.bcs = bcs
 
-    def solve(self, eta_s, eta_n, rho_vx=0.0, rho_vy=0.0, gravity=(0.0, -1.0), fx=None, fy=None) -> StokesSolution:
+    def solve(self, eta_s, eta_n, rho_vx=0.0, rho_vy=0.0, gravity=(0.0, -1.0), fx=None, fy=None,
+              system: StokesSystem | None = None) -> StokesSolution:
         """Assemble and solve; arguments as for :meth:`StokesAssembler.assemble`.
+
+        ``system``: the system of these fields when it is already assembled (a nonlinear
+        iteration computed its residual on it), so that it is not assembled twice.
 
         Returns
         -------
@@ -482,10 +486,11 @@ class StokesSolver:
             exceeds :attr:`tolerance`.
         """
         t0 = time.perf_counter()
-        system = self.assembler.assemble(eta_s, eta_n, rho_vx, rho_vy, gravity, fx, fy)
+        if system is None:
+            system = self.assembler.assemble(eta_s, eta_n, rho_vx, rho_vy, gravity, fx, fy)
         if not np.all(np.isfinite(system.rhs)):
             raise StokesInputError(f"the Stokes right-hand side overflows double precision: "
-                                   f"{_forces(rho_vx, rho_vy, gravity)}")
+                                   f"{forces(rho_vx, rho_vy, gravity)}")
         t1 = time.perf_counter()
         A, b = system.matrix, system.rhs
         As, sc = system.equilibrated()
@@ -505,7 +510,7 @@ class StokesSolver:
         x, residual, refinements, estimate = done
         if not (np.isfinite(residual) and np.all(np.isfinite(x))):
             raise StokesSolveError(f"Stokes solve produced non-finite values (NaN or inf), an overflow: "
-                                   f"{_forces(rho_vx, rho_vy, gravity)}")
+                                   f"{forces(rho_vx, rho_vy, gravity)}")
         if estimate is not None and not estimate <= self.tolerance:
             error = StokesSolveError(missed_tolerance(self.linear.name, done, self.tolerance, eta_s, eta_n))
             error.estimate = estimate
@@ -563,15 +568,6 @@ class StokesSolver:
             return self.linear.stricter()
         except linalg.SolverError as exc:
             raise StokesSolveError(f"Stokes solve failed ({self.linear.name}): {exc}") from exc
-
-def _forces(rho_vx, rho_vy, gravity) -> str:
-    """The sizes that drive a Stokes solve, for the message of an overflow."""
-    rho = max(float(np.max(np.abs(np.asarray(r, dtype=float)))) for r in (rho_vx, rho_vy))
-    g = float(np.hypot(*np.asarray(gravity, dtype=float)))
-    return (f"the largest density is {rho:.3g} and gravity {g:.3g}, with the prescribed boundary velocities "
-            "times viscosity over cell size squared: one of them is far outside its usual range (materials' "
-            "density, physics.gravity, boundary.velocity)")
-
 
 def solve_stokes(grid: Grid, eta_s, eta_n, rho_vx=0.0, rho_vy=0.0, gravity=(0.0, -1.0), bcs: VelocityBCs | None = None,
                  pressure="mean", backend: str = "auto", fx=None, fy=None) -> StokesSolution:

@@ -119,3 +119,12 @@ def missed_tolerance(backend: str, refined: Refined, tolerance: float, eta_s, et
             f"velocities is {refined.estimate:.3g} > solver.tolerance = {tolerance:g} (relative residual "
             f"{refined.residual:.3g} after {refined.refinements} refinement step(s)). "
             f"{viscosity_contrast(eta_s, eta_n)}")
+
+
+def forces(rho_vx, rho_vy, gravity) -> str:
+    """The sizes that drive a Stokes solve, for the message of an overflow."""
+    rho = max(float(np.max(np.abs(np.asarray(r, dtype=float)))) for r in (rho_vx, rho_vy))
+    g = float(np.hypot(*np.asarray(gravity, dtype=float)))
+    return (f"the largest density is {rho:.3g} and gravity {g:.3g}, with the prescribed boundary velocities "
+            "times viscosity over cell size squared: one of them is far outside its usual range (materials' "
+            "density, physics.gravity, boundary.velocity)")
