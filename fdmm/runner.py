@@ -276,7 +276,6 @@ class Runner:
             raise
         self._saved_step, self._checkpoint_failed = self.model.step, False
         self.model.reset_solver_analysis()
-        self._last_checkpoint_step = self.model.step
         return path
 
     def _checkpoint_after_failed_write(self) -> Path | None:
@@ -392,7 +391,7 @@ class Runner:
         changed settings (``--restart CHECKPOINT --set ...``).
         """
         step = self.model.step
-        if step == 0 or getattr(self, "_last_checkpoint_step", None) == step:
+        if step == self._saved_step:  # nothing taken since the start or the last checkpoint
             said = str(exc) if str(exc).startswith(f"step {step + 1}:") else f"{exc} (step {step + 1})"
         else:
             path = self.checkpoint()
