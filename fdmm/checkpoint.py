@@ -55,6 +55,9 @@ class CheckpointState:
     collection_time_scale: float | None = None
     #: The last step's strain-rate invariant at the cell centres (creep laws), or None.
     strain_rate: np.ndarray | None = None
+    #: The last step's strain-rate components at the cell centres (elastic or plastic models), or None.
+    strain_rate_xx: np.ndarray | None = None
+    strain_rate_xy: np.ndarray | None = None
 
 
 def checkpoint_name(step: int) -> str:
@@ -119,12 +122,14 @@ def load_checkpoint(path: str | os.PathLike) -> CheckpointState:
         if a is not None and (a.ndim != 2 or not np.all(np.isfinite(a))):
             raise CheckpointError(f"{label} is damaged: its {name.replace('_', ' ')} is not a finite 2-D array")
     pressure, strain_rate = arrays.get("pressure"), arrays.get("strain_rate")
+    rates = [None if arrays.get(k) is None else np.array(arrays[k], dtype=float)
+             for k in ("strain_rate_xx", "strain_rate_xy")]
     scale = meta.get("collection_time_scale")
     scale = float(scale) if isinstance(scale, (int, float)) and not isinstance(scale, bool) else None
     return CheckpointState(_config_toml(arrays["config_toml"], label), meta["step"], float(meta["time"]),
                            markers, meta["rng_state"], meta["rows"], meta["collections"],
                            None if pressure is None else np.array(pressure, dtype=float), scale,
-                           None if strain_rate is None else np.array(strain_rate, dtype=float))
+                           None if strain_rate is None else np.array(strain_rate, dtype=float), *rates)
 
 
 def checkpoint_model(path: str | os.PathLike) -> tuple[str, frozenset[str]]:
@@ -213,6 +218,8 @@ _KINDS = {
 _OPTIONAL = {
     "pressure": ("f", "the last step's total pressure at the cell centres"),
     "strain_rate": ("f", "the last step's strain-rate invariant e_II at the cell centres"),
+    "strain_rate_xx": ("f", "the last step's deviatoric strain rate (exx - eyy)/2 at the cell centres"),
+    "strain_rate_xy": ("f", "the last step's shear strain rate exy at the cell centres"),
 }
 
 

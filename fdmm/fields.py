@@ -22,6 +22,8 @@ field        location   meaning
 ``rho``      centres    density (adiabatic heating)
 ``alpha``    centres    thermal expansivity (adiabatic heating)
 ``T_new``    centres    temperature after the step's energy solve
+``fx``       vx         elastic history force ``div(chi tau_old)`` (elastic models, :mod:`fdmm.elasticity`)
+``fy``       vy         its y component
 ============ ========== ==============================================================
 """
 
@@ -77,6 +79,8 @@ class GridFields:
     rho: np.ndarray | None = None
     alpha: np.ndarray | None = None
     T_new: np.ndarray | None = None
+    fx: np.ndarray | None = None
+    fy: np.ndarray | None = None
 
     def present(self) -> dict[str, np.ndarray]:
         """The fields that are set, by name (for outputs and inspection)."""

@@ -76,13 +76,33 @@ def shear_strain_rate_nodes(grid: Grid, vx: np.ndarray, vy: np.ndarray, velocity
     -------
     ndarray, shape ``grid.shape("nodes")``
     """
+    dvx_dy, dvy_dx = _cross_derivatives(grid, vx, vy, velocity_bcs)
+    return 0.5 * (dvx_dy + dvy_dx)
+
+
+def rotation_rate_nodes(grid: Grid, vx: np.ndarray, vy: np.ndarray, velocity_bcs=None) -> np.ndarray:
+    """The rotation rate ``omega = (dvy/dx - dvx/dy) / 2`` (counter-clockwise positive) at every basic node.
+
+    The derivatives are those of :func:`shear_strain_rate_nodes` (the same wall treatment); a
+    rigid rotation at angular velocity ``w`` gives ``omega = w``. The Jaumann rotation of the
+    markers' stresses takes it (:mod:`fdmm.elasticity`).
+    """
+    dvx_dy, dvy_dx = _cross_derivatives(grid, vx, vy, velocity_bcs)
+    return 0.5 * (dvy_dx - dvx_dy)
+
+
+def _cross_derivatives(grid: Grid, vx: np.ndarray, vy: np.ndarray, velocity_bcs) -> tuple[np.ndarray, np.ndarray]:
+    """``dvx/dy`` and ``dvy/dx`` at the basic nodes (see :func:`shear_strain_rate_nodes`)."""
     g = grid
     if velocity_bcs is None:
-        exy = np.zeros(g.shape("nodes"))
-        exy[1:-1, 1:-1] = 0.5 * ((vx[1:, 1:-1] - vx[:-1, 1:-1]) / g.dy + (vy[1:-1, 1:] - vy[1:-1, :-1]) / g.dx)
-        exy[0, :], exy[-1, :] = exy[1, :], exy[-2, :]
-        exy[:, 0], exy[:, -1] = exy[:, 1], exy[:, -2]
-        return exy
+        out = []
+        for d in ((vx[1:, 1:-1] - vx[:-1, 1:-1]) / g.dy, (vy[1:-1, 1:] - vy[1:-1, :-1]) / g.dx):
+            a = np.zeros(g.shape("nodes"))
+            a[1:-1, 1:-1] = d
+            a[0, :], a[-1, :] = a[1, :], a[-2, :]
+            a[:, 0], a[:, -1] = a[:, 1], a[:, -2]
+            out.append(a)
+        return out[0], out[1]
     bc = velocity_bcs
     nx, ny = g.nx, g.ny
     vxe = np.empty((ny + 1, nx))
@@ -93,7 +113,7 @@ def shear_strain_rate_nodes(grid: Grid, vx: np.ndarray, vy: np.ndarray, velocity
     vye[:, 1:-1] = vy
     vye[:, 0] = _ghost(bc.left, vy[:, 0], vy[:, 1], bc.left.value("vy", np.full(ny, g.x0), g.yv))
     vye[:, -1] = _ghost(bc.right, vy[:, -1], vy[:, -2], bc.right.value("vy", np.full(ny, g.x1), g.yv))
-    return 0.5 * ((vxe[1:] - vxe[:-1]) / g.dy + (vye[:, 1:] - vye[:, :-1]) / g.dx)
+    return (vxe[1:] - vxe[:-1]) / g.dy, (vye[:, 1:] - vye[:, :-1]) / g.dx
 
 
 def _ghost(side, v1: np.ndarray, v2: np.ndarray, vb: np.ndarray) -> np.ndarray:
@@ -226,5 +246,5 @@ def invariants(grid: Grid, vx: np.ndarray, vy: np.ndarray, eta_n: np.ndarray | N
     return out
 
 
-__all__ = ["Invariants", "StrainRates", "centre_average", "invariants", "node_average",
+__all__ = ["Invariants", "StrainRates", "centre_average", "invariants", "node_average", "rotation_rate_nodes",
            "second_invariant_centres", "second_invariant_nodes", "strain_rates"]

@@ -8,6 +8,7 @@ phase: one boolean mask per phase present, no Python loop over markers
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
@@ -275,3 +276,39 @@ def limit_viscosity(eta: np.ndarray, eta_min: float | None, eta_max: float | Non
     below = int(np.count_nonzero(eta < eta_min)) if eta_min is not None else 0
     above = int(np.count_nonzero(eta > eta_max)) if eta_max is not None else 0
     return np.clip(eta, eta_min, eta_max), below, above
+
+
+class ViscosityRangeError(RuntimeError):
+    """The markers' viscosities span more than double precision resolves (:func:`check_viscosity_span`)."""
+
+
+def check_viscosity_span(eta: np.ndarray, names: Sequence[str], phase: np.ndarray, si: bool) -> None:
+    """Refuse markers' viscosities that span more than ``1/eps`` (4.5e15): no solve resolves them.
+
+    Beyond that ratio the smaller viscosity is lost in round-off beside the larger wherever
+    they meet, whatever the solver (docs/solvers.md, 'Viscosity contrast': already 1e12
+    misses the tolerance on 51 x 51 nodes). Even where the solve's own check cannot see it
+    (a coarse grid on which every node touches the stiff material) the result is not the
+    model's, so the step stops here, naming the materials (``names`` by the markers' ``phase``)
+    and the cut-off keys.
+
+    Raises
+    ------
+    ViscosityRangeError
+    """
+    if eta.size == 0:
+        return
+    lo, hi = int(np.argmin(eta)), int(np.argmax(eta))
+    if not (eta[lo] > 0 and np.isfinite(eta[hi])):
+        return  # the Stokes solver's input check names such a field
+    limit = 1 / np.finfo(float).eps
+    digits = math.log10(float(eta[hi])) - math.log10(float(eta[lo]))  # the ratio itself may overflow
+    if not digits > math.log10(limit):
+        return
+    unit = " Pa s" if si else ""
+    raise ViscosityRangeError(
+        f"the markers' viscosities span {float(eta[lo]):.3g}{unit} (materials.{names[phase[lo]]}.viscosity) to "
+        f"{float(eta[hi]):.3g}{unit} (materials.{names[phase[hi]]}.viscosity), a ratio of 1e{digits:.0f}: beyond "
+        f"1/eps = {limit:.2g} the smaller viscosity is lost in round-off beside the larger and no solver "
+        "resolves the flow; limit the span with physics.eta_min / physics.eta_max (docs/solvers.md, "
+        "'Viscosity contrast')")

@@ -25,7 +25,7 @@ not depend on the solution) and skip all of this.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -63,6 +63,8 @@ class PicardResult:
     absolute : list of float
         The same residuals unscaled, ``||A(x) x - b(x)||``.
     converged : bool
+    evaluation : fdmm.rheology.Evaluation or None
+        The markers' elastic and plastic state at ``x_k`` (models with elasticity or plasticity).
     """
 
     solution: StokesSolution
@@ -71,6 +73,7 @@ class PicardResult:
     residuals: list = field(default_factory=list)
     absolute: list = field(default_factory=list)
     converged: bool = True
+    evaluation: object = None
 
     @property
     def iterations(self) -> int:
@@ -114,7 +117,8 @@ def nonlinear_residual(assembler: StokesAssembler, fields: GridFields, gravity,
     -------
     relative, absolute : float
     """
-    system = assembler.assemble(fields.eta_s, fields.eta_n, fields.rho_vx, fields.rho_vy, gravity)
+    system = assembler.assemble(fields.eta_s, fields.eta_n, fields.rho_vx, fields.rho_vy, gravity, fields.fx,
+                                fields.fy)
     return _residual(assembler, system, sol)
 
 
@@ -151,12 +155,9 @@ def picard(model: "Model", fields: GridFields, sol: StokesSolution) -> PicardRes
     gravity = model.config.physics.gravity
     out = PicardResult(sol, fields, None)
     while True:
-        e_II = model.invariants(out.solution).e_II_centres
-        p = model.pressures(out.fields, out.solution)[0] if model.needs_pressure else None
-        out.viscosity = model.marker_viscosity(e_II, p)
-        eta_s, eta_n = model.viscosity_fields(out.viscosity)
-        out.fields = f = replace(out.fields, eta_s=eta_s, eta_n=eta_n)
-        system = model.stokes.assembler.assemble(f.eta_s, f.eta_n, f.rho_vx, f.rho_vy, gravity)
+        out.viscosity, out.fields, out.evaluation = model.iterate_fields(out.fields, out.solution)
+        f = out.fields
+        system = model.stokes.assembler.assemble(f.eta_s, f.eta_n, f.rho_vx, f.rho_vy, gravity, f.fx, f.fy)
         rel, absolute = _residual(model.stokes.assembler, system, out.solution)
         out.residuals.append(rel)
         out.absolute.append(absolute)

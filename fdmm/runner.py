@@ -207,7 +207,8 @@ class Runner:
         model = Model(cfg, markers=state.markers, rng_state=state.rng_state)
         model.step, model.time = state.step, state.time
         regrid = cfg.domain != saved.domain
-        for name in ("pressure", "strain_rate"):  # absent or regridded: the lithostatic pressure, e_ref
+        for name in ("pressure", "strain_rate", "strain_rate_xx", "strain_rate_xy"):
+            # absent or regridded: the lithostatic pressure, e_ref, no flow
             value = getattr(state, name)
             if value is None or regrid:
                 continue

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -44,11 +44,12 @@ from fdmm.config.evaluated import check_layout_predicates, check_temperature_bou
 from fdmm.fields import OPTIONAL_SOURCES, GridFields, interpolated_fields
 from fdmm.invariants import Invariants, invariants
 from fdmm.markers import Markers
-from fdmm.materials import MaterialTable, limit_viscosity
+from fdmm.materials import MaterialTable, check_viscosity_span, limit_viscosity
 from fdmm.memory import check_fits
 from fdmm.nonlinear import PicardResult, picard
 from fdmm.population import control_population
 from fdmm.pressure import lithostatic_pressure, total_pressure
+from fdmm.rheology import Rheology, start_rates
 from fdmm.stokes import StokesSolution, StokesSolver
 
 #: Columns of ``diagnostics.csv``, in order.
@@ -60,10 +61,6 @@ DIAGNOSTIC_COLUMNS = [
     "heat_content_start", "subgrid_max_change", "steady_change", "eta_cut_min", "eta_cut_max",
     "nonlinear_iterations", "nonlinear_residual", "nonlinear_unconverged",
 ]
-class ViscosityRangeError(RuntimeError):
-    """The markers' viscosities span more than double precision resolves (see :meth:`Model.marker_properties`)."""
-
-
 #: Most repeats of a step's energy solve with a proportionally smaller ``dt``.
 MAX_REPEATS = 20
 #: A largest velocity below this fraction of the model's velocity scale is round-off: the model is at rest.
@@ -158,6 +155,16 @@ class Model:
         #: first step (the laws take their ``e_ref`` then) and in models without a creep law.
         self.strain_rate: np.ndarray | None = None
         self.needs_strain_rate = self.materials.needs_strain_rate()
+        #: Elasticity and plasticity (:mod:`fdmm.rheology`), ``None`` in a viscous model; its first
+        #: iterate takes the last step's strain rate ``(exx - eyy)/2`` and ``exy`` at the centres.
+        self.rheology = Rheology.from_config(config)
+        self.strain_rate_xx: np.ndarray | None = None
+        self.strain_rate_xy: np.ndarray | None = None
+        if self.rheology is not None:
+            self.rheology.add_marker_fields(markers)
+            self.needs_pressure = self.needs_pressure or self.rheology.needs_pressure
+        #: Whether a step iterates: its system depends on its solution (creep laws, plasticity).
+        self.iterates = self.needs_strain_rate or (self.rheology is not None and self.rheology.plastic)
         self.stokes = StokesSolver(self.grid, config.velocity_bcs(0.0), backend=config.solver.backend,
                                    tolerance=config.solver.tolerance)
         #: Markers raised to ``physics.eta_min`` and lowered to ``physics.eta_max`` by the last evaluation.
@@ -253,45 +260,22 @@ class Model:
             props += ["conductivity", "heat_capacity", "radiogenic_heat", "expansivity"]
         T = self.markers.fields.get("T")
         P = self.marker_pressure() if self.needs_pressure else None
-        E = self.marker_strain_rate() if self.needs_strain_rate else None
+        E = self.marker_strain_rate() if self.needs_strain_rate and self.rheology is None else None
         out = self.materials.evaluate(self.markers.fields["phase"], T, P, properties=props, e_II=E)
-        out["viscosity"] = self._limited(out["viscosity"])
+        out["viscosity"] = self.limited_viscosity(out["viscosity"])
         return out
 
-    def _limited(self, eta: np.ndarray) -> np.ndarray:
+    def limited_viscosity(self, eta: np.ndarray) -> np.ndarray:
         """The markers' viscosity ``eta`` with the cut-offs applied (counted in :attr:`viscosity_cut`) and
-        its span checked (:meth:`_check_viscosity_span`)."""
+        its span checked (:meth:`check_viscosity_span`)."""
         ph = self.config.physics
         eta, *self.viscosity_cut = limit_viscosity(eta, ph.eta_min, ph.eta_max)
-        self._check_viscosity_span(eta)
+        self.check_viscosity_span(eta)
         return eta
 
-    def _check_viscosity_span(self, eta: np.ndarray) -> None:
-        """Refuse markers' viscosities that span more than ``1/eps`` (4.5e15): no solve resolves them.
-
-        Beyond that ratio the smaller viscosity is lost in round-off beside the larger wherever
-        they meet, whatever the solver (docs/solvers.md, 'Viscosity contrast': already 1e12
-        misses the tolerance on 51 x 51 nodes). Even where the solve's own check cannot see it
-        (a coarse grid on which every node touches the stiff material) the result is not the
-        model's, so the step stops here, naming the materials and the cut-off keys.
-        """
-        if eta.size == 0:
-            return
-        lo, hi = int(np.argmin(eta)), int(np.argmax(eta))
-        if not (eta[lo] > 0 and np.isfinite(eta[hi])):
-            return  # the Stokes solver's input check names such a field
-        limit = 1 / np.finfo(float).eps
-        digits = math.log10(float(eta[hi])) - math.log10(float(eta[lo]))  # the ratio itself may overflow
-        if not digits > math.log10(limit):
-            return
-        names, phase = self.materials.names, self.markers.fields["phase"]
-        unit = " Pa s" if self.config.units.si else ""
-        raise ViscosityRangeError(
-            f"the markers' viscosities span {float(eta[lo]):.3g}{unit} (materials.{names[phase[lo]]}.viscosity) to "
-            f"{float(eta[hi]):.3g}{unit} (materials.{names[phase[hi]]}.viscosity), a ratio of 1e{digits:.0f}: beyond "
-            f"1/eps = {limit:.2g} the smaller viscosity is lost in round-off beside the larger and no solver "
-            "resolves the flow; limit the span with physics.eta_min / physics.eta_max (docs/solvers.md, "
-            "'Viscosity contrast')")
+    def check_viscosity_span(self, eta: np.ndarray) -> None:
+        """Refuse markers' viscosities that span more than ``1/eps`` (:func:`fdmm.materials.check_viscosity_span`)."""
+        check_viscosity_span(eta, self.materials.names, self.markers.fields["phase"], self.config.units.si)
 
     def marker_pressure(self, grid_p: np.ndarray | None = None) -> np.ndarray:
         """The pressure the material laws take at the markers (Pa in SI models).
@@ -337,7 +321,21 @@ class Model:
         P = self.marker_pressure(pressure) if self.needs_pressure else None
         eta = self.materials.evaluate(m.fields["phase"], m.fields.get("T"), P, properties=["viscosity"],
                                       e_II=self.marker_strain_rate(strain_rate))["viscosity"]
-        return self._limited(eta)
+        return self.limited_viscosity(eta)
+
+    def iterate_fields(self, fields: GridFields, sol: StokesSolution) -> tuple[np.ndarray, GridFields, Any]:
+        """The markers' viscosity at a Stokes iterate ``sol`` and ``fields`` with it (one nonlinear iteration).
+
+        Returns the markers' viscosity, the grid fields with it (and, in elastic models, the history
+        force) and the rheology's :class:`fdmm.rheology.Evaluation` (``None`` in a viscous model).
+        """
+        p = self.pressures(fields, sol)[0] if self.needs_pressure else None
+        if self.rheology is not None:
+            ev = self.rheology.evaluate_solution(self, sol, p)
+            return ev.eta, self.rheology.grid_fields(self, ev, fields), ev
+        eta = self.marker_viscosity(self.invariants(sol).e_II_centres, p)
+        eta_s, eta_n = self.viscosity_fields(eta)
+        return eta, replace(fields, eta_s=eta_s, eta_n=eta_n), None
 
     def viscosity_fields(self, eta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The markers' viscosity ``eta`` interpolated to the nodes (``eta_s``) and the centres (``eta_n``)."""
@@ -360,12 +358,13 @@ class Model:
         """
         return total_pressure(self.grid, sol.p, fields.rho_vy, self.config.physics.gravity[1])
 
-    def grid_fields(self, props: dict[str, np.ndarray]) -> GridFields:
+    def grid_fields(self, props: dict[str, np.ndarray], ev=None) -> GridFields:
         """Interpolate marker properties to the grid points that need them (the marker -> grid stage).
 
         The Stokes inputs always; for thermal models the temperature, ``rho Cp`` and ``k``, and
         the centre fields the heating terms declare they need (:attr:`heating_fields`): each
-        interpolation is a pass over every marker.
+        interpolation is a pass over every marker. ``ev``: the rheology's evaluation
+        (:class:`fdmm.rheology.Evaluation`), whose history force elastic models add.
         """
         g, m, it = self.grid, self.markers, self.interpolator
         eta_s, eta_n = self.viscosity_fields(props["viscosity"])
@@ -380,13 +379,13 @@ class Model:
             out.k = it.to_grid(m, props["conductivity"], g, "centres")
             for name in self.heating_fields:
                 setattr(out, name, it.to_grid(m, props[OPTIONAL_SOURCES[name]], g, "centres"))
-        return out
+        return out if ev is None else self.rheology.grid_fields(self, ev, out)
 
     def solve_stokes(self, fields: GridFields, system=None) -> StokesSolution:
         """The Stokes solution for the grid fields ``fields`` (with the model's gravity); ``system``: their
         system when it is already assembled (:meth:`fdmm.stokes.StokesSolver.solve`)."""
         return self.stokes.solve(fields.eta_s, fields.eta_n, fields.rho_vx, fields.rho_vy,
-                                 self.config.physics.gravity, system=system)
+                                 self.config.physics.gravity, fields.fx, fields.fy, system=system)
 
     def time_step(self, sol: StokesSolution, end_time: float | None, fields: GridFields | None = None) -> float:
         """The step: the Courant limit, capped by ``max_dt`` and by the time left.
@@ -476,7 +475,8 @@ class Model:
         final state, the report and the benchmarks use it. ``fields.T_new`` is the current
         temperature (no energy step is taken).
         """
-        fields = self.grid_fields(self.marker_properties())
+        props = self.marker_properties()
+        fields = self.grid_fields(props, None if self.rheology is None else self.rheology.first_iterate(self, props))
         sol = self.solve_stokes(fields)
         if self.thermal:
             fields.T_new = fields.T
@@ -500,6 +500,19 @@ class Model:
                                             k_ref=self.nusselt_k_ref)
         return row
 
+    def _stokes_step(self, fields: GridFields, props: dict) -> tuple[StokesSolution, GridFields, PicardResult]:
+        """The step's Stokes solve, iterated to its own viscosity where it depends on the solution."""
+        if self.config.boundary.velocity_time_dependent:
+            check_velocity_boundary(self.config, self.grid, self.time)
+            self.stokes.set_bcs(self.config.velocity_bcs(self.time))
+        sol = self.solve_stokes(fields)
+        nonlinear = PicardResult(sol, fields, None, [sol.residual], [math.nan])
+        if self.iterates:  # the system depends on its solution: iterate to its own viscosity
+            nonlinear = picard(self, fields, sol)
+            sol, fields = nonlinear.solution, nonlinear.fields
+            props["viscosity"] = nonlinear.viscosity
+        return sol, fields, nonlinear
+
     # -------------------------------------------------------------------- step
     def advance(self, end_time: float | None = None) -> StepResult:
         """Advance the model by one time step.
@@ -515,20 +528,15 @@ class Model:
         """
         c0 = time.perf_counter()
         props = self.marker_properties()
+        ev = None if self.rheology is None else self.rheology.first_iterate(self, props)
         c1 = time.perf_counter()
-        fields = self.grid_fields(props)
+        fields = self.grid_fields(props, ev)
         c2 = time.perf_counter()
-        if self.config.boundary.velocity_time_dependent:
-            check_velocity_boundary(self.config, self.grid, self.time)
-            self.stokes.set_bcs(self.config.velocity_bcs(self.time))
-        sol = self.solve_stokes(fields)
-        nonlinear = PicardResult(sol, fields, None, [sol.residual], [math.nan])
-        if self.needs_strain_rate:  # the system depends on its solution: iterate to its own viscosity
-            nonlinear = picard(self, fields, sol)
-            sol, fields = nonlinear.solution, nonlinear.fields
-            props["viscosity"] = nonlinear.viscosity
+        sol, fields, nonlinear = self._stokes_step(fields, props)
         c3 = time.perf_counter()
         dt = self.time_step(sol, end_time, fields)
+        if self.rheology is not None and self.rheology.elastic:
+            dt = min(dt, self.rheology.dt_e)
         row: dict[str, Any] = {"repeats": 0, "dt_courant": dt}
         if self.thermal:
             if self.config.boundary.temperature_time_dependent:
@@ -552,6 +560,8 @@ class Model:
             m.fields["T"][:] += dT_markers
             fields.T_new = res.T
             row.update(self._thermal_diagnostics(fields, estep))
+        if self.rheology is not None:  # the markers' stress and plastic strain of the step
+            self.rheology.finish_step(self, nonlinear.evaluation, sol, fields, dt)
         c5 = time.perf_counter()
         self.advector.advect(sol.vx, sol.vy, self.markers.x, self.markers.y, dt)
         self.markers.moved()
@@ -563,8 +573,10 @@ class Model:
         # What the next step's laws take, set only now: a step that fails leaves the model as it was.
         if self.needs_pressure:
             self.pressure = self.pressures(fields, sol)[0]
-        if self.needs_strain_rate:
+        if self.needs_strain_rate and self.rheology is None:
             self.strain_rate = self.invariants(sol).e_II_centres
+        if self.rheology is not None:
+            self.strain_rate_xx, self.strain_rate_xy = start_rates(sol, self)
         self.time += dt
         self.step += 1
         row.update({

@@ -23,6 +23,7 @@ from fdmm.config.values import Choice, Doc
 from fdmm.config.layout import SHAPES
 from fdmm.config.model import RESERVED_NAMES, ModelConfig
 from fdmm.config.paths import input_fields, is_model, unwrap
+from fdmm.config.rheology import PlasticityConfig
 from fdmm.config.sections import InterpolatorConfig, MaterialConfig
 from fdmm.config.sides import TemperatureSideConfig, VelocitySideConfig
 
@@ -92,7 +93,8 @@ def _section(key: str, f: FieldInfo) -> list[str]:
     required = " Required." if f.is_required() else ""
     if key == "materials":
         return ["### `[materials.NAME]`", "", _summary(MaterialConfig) + " " + (f.description or "") +
-                " Names use letters, digits, `_` and `-`.", "", *_table(MaterialConfig)]
+                " Names use letters, digits, `_` and `-`.", "", *_table(MaterialConfig), "",
+                "#### `plasticity = {...}`", "", _summary(PlasticityConfig), "", *_table(PlasticityConfig)]
     if key == "constants":
         return ["### `[constants]`", "", f"{f.description} Names are identifiers other than "
                 f"{', '.join(f'`{n}`' for n in RESERVED_NAMES[:5])} and the function names."]

@@ -16,6 +16,7 @@ from fdmm.config.errors import describe, problem, problems
 from fdmm.config.values import Section, is_number
 from fdmm.config.layout import ShapeEntry
 from fdmm.config.rayleigh import rayleigh_reference
+from fdmm.config.rheology import ElasticityConfig, check_elasticity
 from fdmm.config.sections import (DomainConfig, InitialTemperatureConfig, InterpolatorConfig, MarkersConfig,
                                   MaterialConfig, Materials, ModelInfo, NonlinearConfig, OutputConfig, PhysicsConfig,
                                   SolverConfig, TimeConfig, UnitsConfig)
@@ -87,7 +88,7 @@ class ModelConfig(Section):
         Applied in order after the background material; later shapes win.
     initial_temperature : Expression or None
         ``[initial_temperature] expression``, overriding per-material temperatures.
-    boundary, interpolator, markers, time, output, solver, nonlinear : section objects
+    boundary, interpolator, markers, time, output, solver, nonlinear, elasticity : section objects
     source : str or None
         Where the model was read from.
     """
@@ -115,6 +116,8 @@ class ModelConfig(Section):
     solver: section(SolverConfig) = Field(None, validate_default=True, description="Linear solver.")
     nonlinear: section(NonlinearConfig) = Field(None, validate_default=True,
                                                 description="Picard iterations of strain-rate-dependent models.")
+    elasticity: section(ElasticityConfig) = Field(None, validate_default=True,
+                                                  description="Elastic time step of Maxwell materials.")
 
     _source: str | None = PrivateAttr(None)
 
@@ -129,6 +132,11 @@ class ModelConfig(Section):
                  if not CELL_SIZE[0] <= h <= CELL_SIZE[1]]
         if found:
             raise problems(found)
+        return self
+
+    @model_validator(mode="after")
+    def _elastic_time_step(self) -> "ModelConfig":
+        check_elasticity(self)
         return self
 
     @model_validator(mode="after")

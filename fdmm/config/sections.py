@@ -18,7 +18,8 @@ from typing import Annotated, Any, ClassVar, Mapping
 from pydantic import AfterValidator, BeforeValidator, Field, ValidationInfo, field_validator, model_validator
 
 from fdmm.config.errors import problem, problems
-from fdmm.config.values import (Duration, Integer, MaterialName, Number, Section, choice, context, expression,
+from fdmm.config.rheology import PlasticityConfig
+from fdmm.config.values import (Doc, Duration, Integer, MaterialName, Number, Section, choice, context, expression,
                                 is_number, is_si, law, number_or_expression, number_pair, string_list)
 from fdmm.config.units import LENGTH_UNITS, TIME_UNITS, UNIT_SYSTEMS, VELOCITY_UNITS
 from fdmm.fields import WRITABLE
@@ -271,6 +272,10 @@ class MaterialConfig(Section):
     density, viscosity, conductivity, heat_capacity, radiogenic_heat, expansivity : fdmm.laws.Law
     temperature : float or Expression or None
         Initial temperature of the material (``None``: the model default).
+    shear_modulus : float or None
+        Maxwell viscoelasticity (``None``: viscous).
+    plasticity : PlasticityConfig or None
+        Drucker-Prager yield (:mod:`fdmm.config.rheology`).
     """
 
     name: str = Field(validation_alias="#name", exclude=True)
@@ -284,6 +289,11 @@ class MaterialConfig(Section):
         "Thermal expansivity (for adiabatic heating); default: the density law's alpha, else 0."))
     temperature: MaterialTemperature = Field(
         None, description="Initial temperature of the material (default 273.15 K in SI, 0).")
+    shear_modulus: float | None = Field(None, gt=0.0, description=(
+        "Shear modulus G (Pa in SI): the material is Maxwell viscoelastic (docs/rheology.md); default: "
+        "purely viscous."))
+    plasticity: Annotated[PlasticityConfig | None, Doc("table (keys below)")] = Field(None, description=(
+        "Drucker-Prager plasticity (docs/rheology.md); default: none."))
 
     @field_validator("expansivity", mode="before")
     @classmethod
