@@ -46,12 +46,14 @@ DERIVED_INPUTS: dict[str, tuple[str, ...]] = {"P": ("rho",)}
 #: (velocity is written as one vector at the nodes; eta_s also as its log10; p as the total
 #: pressure referenced to the top surface, ``p``, and the dynamic pressure, ``p_dynamic``,
 #: :mod:`fdmm.pressure`; e_II and tau_II, the second invariants of the strain rate and of the
-#: viscous stress ``2 eta_n e_II``, at the centres, :mod:`fdmm.invariants`).
+#: stress at the centres, :mod:`fdmm.invariants`: ``2 eta_n e_II``, in elastic models the invariant of the
+#: markers' stress; plastic_strain, the markers' accumulated plastic strain, and yielding, the fraction of
+#: markers that yielded in the step, at the centres, :mod:`fdmm.rheology`).
 #: Their units: :data:`fdmm.output_units.GRID_ARRAY_UNITS`.
 WRITABLE: dict[str, tuple[str, ...]] = {
     "phase": ("phase",), "rho": ("rho",), "eta_s": ("eta_s", "log10_eta_s"), "eta_n": ("eta_n",),
     "vx": ("velocity",), "vy": ("velocity",), "p": ("p", "p_dynamic"), "T": ("T",), "k": ("k",),
-    "e_II": ("e_II",), "tau_II": ("tau_II",),
+    "e_II": ("e_II",), "tau_II": ("tau_II",), "plastic_strain": ("plastic_strain",), "yielding": ("yielding",),
 }
 
 

@@ -23,9 +23,11 @@ _PURE = {"1"}
 GRID_ARRAY_UNITS: dict[str, str] = {
     "phase": "1", "rho": "kg/m^3", "eta_s": "Pa s", "log10_eta_s": "log10(Pa s)", "eta_n": "Pa s",
     "velocity": "m/s", "p": "Pa", "p_dynamic": "Pa", "T": "K", "k": "W/(m K)", "e_II": "1/s", "tau_II": "Pa",
+    "plastic_strain": "1", "yielding": "1",
 }
 #: SI unit of each marker array of the ParaView ``.vtp`` files.
-MARKER_ARRAY_UNITS: dict[str, str] = {"id": "1", "phase": "1", "T": "K"}
+MARKER_ARRAY_UNITS: dict[str, str] = {"id": "1", "phase": "1", "T": "K", "tau_xx": "Pa", "tau_xy": "Pa",
+                                      "plastic_strain": "1", "yielding": "1"}
 #: SI unit of each ``diagnostics.csv`` column (:data:`fdmm.stepping.DIAGNOSTIC_COLUMNS`).
 DIAGNOSTIC_UNITS: dict[str, str] = {
     "step": "1", "time": "s", "dt": "s", "vrms": "m/s", "vmax": "m/s", "markers": "1", "markers_added": "1",

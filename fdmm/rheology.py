@@ -188,6 +188,17 @@ class Rheology:
             new_xx, new_xy = self._subgrid(model, ev, new_xx, new_xy, dt)
         txx[:], txy[:] = new_xx, new_xy
 
+    def output_fields(self, model) -> dict[str, np.ndarray]:
+        """Centre fields for the outputs: ``plastic_strain`` and ``yielding`` (the fraction of the markers
+        that yielded in the last step) in plastic models, ``tau_II`` of the markers' stress in elastic ones."""
+        m, out = model.markers, {}
+        if self.plastic:
+            out["plastic_strain"] = _centres(model, m.fields["plastic_strain"])
+            out["yielding"] = _centres(model, m.fields["yielding"].astype(float))
+        if self.elastic:
+            out["tau_II"] = np.hypot(_centres(model, m.fields["tau_xx"]), _centres(model, m.fields["tau_xy"]))
+        return out
+
     def _subgrid(self, model, ev: Evaluation, txx: np.ndarray, txy: np.ndarray, dt: float):
         """Relax the markers' stress towards the grid's by ``1 - exp(-d dt / t_M)``, ``t_M = eta / G``."""
         m, g, it = model.markers, model.grid, model.interpolator
@@ -196,6 +207,10 @@ class Rheology:
         smooth_xx = it.to_markers(it.to_grid(m, txx, g, "centres"), g, "centres", m)
         smooth_xy = it.to_markers(it.to_grid(m, txy, g, "nodes"), g, "nodes", m)
         return txx + w * (smooth_xx - txx), txy + w * (smooth_xy - txy)
+
+
+def _centres(model, values: np.ndarray) -> np.ndarray:
+    return model.interpolator.to_grid(model.markers, values, model.grid, "centres")
 
 
 def start_rates(sol, model) -> tuple[np.ndarray, np.ndarray]:

@@ -114,7 +114,8 @@ def output_fields(model: Model, result: StepResult) -> tuple[dict, dict]:
 
     ``p`` is the total pressure referenced to the top surface, ``p_dynamic`` the total minus the
     lithostatic pressure (:mod:`fdmm.pressure`); ``e_II`` and ``tau_II`` the second invariants of the
-    strain rate and of the viscous stress at the centres (:mod:`fdmm.invariants`).
+    strain rate and of the stress at the centres (:mod:`fdmm.invariants`; elastic models: of the markers'
+    stress), with ``plastic_strain`` and ``yielding`` in plastic models (:mod:`fdmm.rheology`).
     """
     g, m, it = model.grid, model.markers, model.interpolator
     props = model.marker_properties()
@@ -132,6 +133,8 @@ def output_fields(model: Model, result: StepResult) -> tuple[dict, dict]:
     inv = model.invariants(sol, f)
     centres = {"eta_n": f.eta_n, "p": p_total, "p_dynamic": p_total - p_lith, "e_II": inv.e_II_centres,
                "tau_II": inv.tau_II_centres}
+    if model.rheology is not None:
+        centres.update(model.rheology.output_fields(model))
     if model.thermal:
         centres["T"] = f.T_new
         centres["k"] = f.k

@@ -202,3 +202,78 @@ def test_history_force_is_the_divergence_of_the_stress():
     assert not fx[:, [0, -1]].any() and not fy[[0, -1], :].any()
     fx0, _ = history_force(g, sxx, sxy, {"bottom": True})
     assert not np.allclose(fx0[0, 1:-1], fx[0, 1:-1])  # a free-slip wall carries no shear stress
+
+
+def test_a_visco_elasto_plastic_run_writes_its_fields_and_restarts_bit_for_bit(tmp_path):
+    """The markers carry the stress and plastic strain; the checkpoint keeps the last step's strain rate
+    (the first iterate of the next step), so a restarted run repeats the uninterrupted one exactly."""
+    from fdmm.checkpoint import load_checkpoint
+    import pyvista as pv
+
+    from fdmm.runner import Runner
+
+    text = pure_shear(0.05, "plasticity = {cohesion = 0.5, regularisation = 0.01}", steps=8) + """
+[output]
+every = 4
+png = false
+fields = ["eta_s", "plastic_strain", "yielding", "tau_II"]
+checkpoint_every = 4
+"""
+    cfg = load_model(tomllib.loads(text))
+    model = Model(cfg)
+    one = Runner(model, tmp_path / "one").run(steps=8, quiet=True)
+    first = Runner(Model(cfg), tmp_path / "two").run(steps=4, quiet=True)
+    state = load_checkpoint(first.last_checkpoint)
+    assert state.strain_rate_xx is not None and state.strain_rate_xy is not None
+    assert {"tau_xx", "tau_xy", "plastic_strain", "yielding"} <= set(state.markers.fields)
+    second = Runner.from_checkpoint(first.last_checkpoint).run(steps=4, quiet=True)
+    keep = [k for k in one.rows[-1] if not k.startswith("t_")]
+    assert [[r[k] for k in keep] for r in one.rows] == [[r[k] for k in keep] for r in second.rows]
+    arrays = pv.read(tmp_path / "one" / "fields_000008.vti").cell_data
+    stress = np.hypot(model.markers["tau_xx"], model.markers["tau_xy"])  # homogeneous
+    assert np.allclose(arrays["tau_II"], stress.mean(), rtol=1e-12)
+    assert 0.5 < stress.mean() < 0.5 + 2 * 0.01 * 1.5  # above yield by at most 2 eta_vp e_eff
+    assert np.all(arrays["yielding"] == 1.0) and np.all(arrays["plastic_strain"] > 0)
+
+
+def rigid_rotation(omega: float, dt: float, steps: int) -> str:
+    """A unit square in rigid rotation ``vx = -omega y``, ``vy = omega x`` (prescribed on every side), stiff
+    (``eta = 1e12``, ``G = 1``: the Maxwell decay ``exp(-G t / eta)`` is below 1e-11 over the run)."""
+    vel = f'{{kind = "velocity", vx = "{-omega} * y", vy = "{omega} * x"}}'
+    return pure_shear(dt, steps=steps).replace("viscosity = 1.0", "viscosity = 1e12").split("[boundary.velocity]")[0] + f"""
+[boundary.velocity]
+left = {vel}
+right = {vel}
+bottom = {vel}
+top = {vel}
+[markers]
+per_cell = 4
+[solver]
+backend = "superlu"
+[elasticity]
+time_step = {dt}
+[time]
+steps = {steps}
+max_dt = {dt}
+courant = 1.0
+"""
+
+
+def test_a_rigidly_rotating_stress_turns_with_the_material():
+    """Jaumann: the stress turns with the material, ``tau_xx = cos(2 w t)``, ``tau_xy = sin(2 w t)`` from
+    ``tau_xx = 1``, its invariant unchanged. The rotation of a step is the exact finite rotation by
+    ``omega dt`` (fdmm.elasticity.rotate), and the grid's rotation rate is exact for a rigid rotation, so the
+    error is round-off at every step size (a first-order update ``dt (W tau - tau W)`` would leave an error
+    of order ``omega dt`` per unit time)."""
+    omega = 0.5
+    for dt in (0.2, 0.1):
+        steps = int(round(1.0 / dt))
+        model = build(rigid_rotation(omega, dt, steps))
+        model.markers["tau_xx"][:] = 1.0
+        for _ in range(steps):
+            model.advance()
+        t = model.time
+        txx, txy = model.markers["tau_xx"], model.markers["tau_xy"]
+        assert np.allclose(txx, math.cos(2 * omega * t), atol=1e-9), (dt, txx.min(), txx.max())
+        assert np.allclose(txy, math.sin(2 * omega * t), atol=1e-9)
+        assert np.allclose(np.hypot(txx, txy), 1.0, atol=1e-9)
