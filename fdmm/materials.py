@@ -209,10 +209,12 @@ class MaterialTable:
         T = _as_field(T, phase.shape, "temperature")
         P = _as_field(P, phase.shape, "pressure")
         E = _as_field(e_II, phase.shape, "strain-rate invariant")
-        masks: list[np.ndarray | None] = []
+        masks: list[np.ndarray | slice | None] = []
         for i in range(len(self)):
             m = phase == i
-            masks.append(m if m.any() else None)
+            count = int(np.count_nonzero(m))
+            # a phase that holds every marker takes the whole arrays (no copies through a boolean mask)
+            masks.append(None if count == 0 else slice(None) if count == m.size else m)
         out = {}
         for prop in properties:
             values = np.empty(phase.shape, dtype=float)
