@@ -12,7 +12,8 @@ from the strain rate (and total pressure) of a Stokes iterate::
 
 After the step's iterations the markers take their new stress ``2 eta_vep e_eff`` (the fraction
 ``dt / dt_e`` of the change when the step is shorter than ``dt_e``), turned by ``omega dt``
-(Jaumann), optionally relaxed towards the grid's stress (subgrid stress diffusion), and their
+(Jaumann), optionally relaxed towards the grid's stress (subgrid stress diffusion over the Maxwell
+time of the viscous law), and their
 plastic strain grows by ``e_pl dt``.
 
 Marker fields: ``tau_xx``, ``tau_xy`` (deviatoric stress, ``tau_yy = -tau_xx``) in elastic
@@ -48,6 +49,8 @@ class Evaluation:
     yielding : ndarray of bool or None
     plastic_rate : ndarray or None
         The plastic strain-rate invariant ``e_pl``.
+    eta_viscous : ndarray or None
+        The viscous law's viscosity (cut-offs applied), whose ``eta / G`` is the Maxwell time.
     """
 
     eta: np.ndarray
@@ -56,6 +59,7 @@ class Evaluation:
     exy: np.ndarray
     yielding: np.ndarray | None = None
     plastic_rate: np.ndarray | None = None
+    eta_viscous: np.ndarray | None = None
 
 
 class Rheology:
@@ -117,13 +121,13 @@ class Rheology:
         P = model.marker_pressure(pressure) if model.needs_pressure else None
         eta = model.materials.evaluate(phase, m.fields.get("T"), P, properties=["viscosity"],
                                        e_II=np.hypot(ex, ey))["viscosity"]
-        eta = model.limited_viscosity(eta)
+        eta_viscous = model.limited_viscosity(eta)
         Z = self.G[phase] * self.dt_e if self.elastic else np.full(len(m), np.inf)
-        eta = maxwell(eta, Z)
+        eta = maxwell(eta_viscous, Z)
         if self.elastic:
             ex = ex + m.fields["tau_xx"] / (2.0 * Z)
             ey = ey + m.fields["tau_xy"] / (2.0 * Z)
-        out = Evaluation(eta, np.zeros(len(m)), ex, ey)
+        out = Evaluation(eta, np.zeros(len(m)), ex, ey, eta_viscous=eta_viscous)
         if self.plastic:
             tau_y = self.plasticity.yield_stress(phase, m.fields["plastic_strain"], P)
             out.eta, out.yielding, out.plastic_rate = return_map(eta, np.hypot(ex, ey), tau_y,
@@ -200,10 +204,11 @@ class Rheology:
         return out
 
     def _subgrid(self, model, ev: Evaluation, txx: np.ndarray, txy: np.ndarray, dt: float):
-        """Relax the markers' stress towards the grid's by ``1 - exp(-d dt / t_M)``, ``t_M = eta / G``."""
+        """Relax the markers' stress towards the grid's by ``1 - exp(-d dt / t_M)``, the Maxwell time
+        ``t_M = eta / G`` of the viscous law (Gerya 2010, ch. 13)."""
         m, g, it = model.markers, model.grid, model.interpolator
         G = self.G[m.fields["phase"]]
-        w = np.where(np.isfinite(G), 1.0 - np.exp(-self.stress_diffusion * dt * G / ev.eta), 0.0)
+        w = np.where(np.isfinite(G), 1.0 - np.exp(-self.stress_diffusion * dt * G / ev.eta_viscous), 0.0)
         smooth_xx = it.to_markers(it.to_grid(m, txx, g, "centres"), g, "centres", m)
         smooth_xy = it.to_markers(it.to_grid(m, txy, g, "nodes"), g, "nodes", m)
         return txx + w * (smooth_xx - txx), txy + w * (smooth_xy - txy)

@@ -277,3 +277,25 @@ def test_a_rigidly_rotating_stress_turns_with_the_material():
         assert np.allclose(txx, math.cos(2 * omega * t), atol=1e-9), (dt, txx.min(), txx.max())
         assert np.allclose(txy, math.sin(2 * omega * t), atol=1e-9)
         assert np.allclose(np.hypot(txx, txy), 1.0, atol=1e-9)
+
+
+def test_subgrid_stress_diffusion_relaxes_marker_noise_only():
+    """``elasticity.stress_diffusion`` relaxes each marker towards the grid's stress: a uniform stress is
+    untouched, marker-scale noise relaxes by ``1 - exp(-d dt G / eta)`` more per step (here ``d dt G / eta =
+    0.05``: about 5 % of the noise's departure from the grid's stress)."""
+    dt = 0.05
+    rng = np.random.default_rng(0)
+    spread = {}
+    for d in (0.0, 1.0):
+        text = pure_shear(dt, rate=0.0).replace("[time]", f"[time]").replace(
+            "[elasticity]\n", f"[elasticity]\nstress_diffusion = {d}\n")
+        model = build(text)
+        noise = rng.normal(scale=0.1, size=len(model.markers))
+        model.markers["tau_xx"][:] = 1.0 + noise
+        model.advance()
+        spread[d] = float(np.std(model.markers["tau_xx"] - model.markers["tau_xx"].mean()))
+        uniform = build(text)
+        uniform.markers["tau_xx"][:] = 1.0
+        uniform.advance()
+        assert np.allclose(uniform.markers["tau_xx"], 1.0 / (1.0 + dt), rtol=1e-12)  # relaxation only
+    assert spread[1.0] < 0.99 * spread[0.0], spread
