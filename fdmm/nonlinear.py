@@ -26,15 +26,10 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from fdmm.fields import GridFields
 from fdmm.stokes import StokesAssembler, StokesSolution
-
-if TYPE_CHECKING:  # pragma: no cover
-    from fdmm.stepping import Model
 
 
 class NonlinearConvergenceError(RuntimeError):
@@ -130,7 +125,7 @@ def _residual(assembler: StokesAssembler, system, sol: StokesSolution) -> tuple[
     return (absolute / bnorm if bnorm > 0 else absolute), absolute
 
 
-def picard(model: "Model", fields: GridFields, sol: StokesSolution) -> PicardResult:
+def picard(model, fields: GridFields, sol: StokesSolution) -> PicardResult:
     """Iterate a time step's Stokes solve to its own viscosity (see the module notes).
 
     Parameters
