@@ -121,11 +121,16 @@ class _Creep(Law):
 
     def evaluate(self, T=None, P=None, e_II=None) -> np.ndarray:
         """Viscosity at ``T`` (K), ``P`` (Pa) and strain-rate invariant ``e_II`` (1/s)."""
-        return _limits(np.array(self.log_viscosity(T, P, e_II), dtype=float), self.min, self.max)
+        log_v = np.array(self.log_viscosity(T, P, e_II), dtype=float)
+        if T is not None and log_v.shape != np.shape(T):  # a law without T, P, e_II terms gives a scalar
+            log_v = np.full(np.shape(T), log_v)
+        return _limits(log_v, self.min, self.max)
 
 
 def _activation(T, P, E: float, V: float, R: float) -> np.ndarray:
-    """``(E + P V) / (R T)``."""
+    """``(E + P V) / (R T)`` (the scalar 0 when ``E = V = 0``: no pass over the markers)."""
+    if E == 0.0 and V == 0.0:
+        return 0.0
     T = np.asarray(T, dtype=float)
     q = E / (R * T)
     if V != 0.0:
