@@ -526,19 +526,24 @@ class SolverConfig(Section):
 #: What a time step does when its nonlinear iterations miss the tolerance.
 NONLINEAR_FAILURE: tuple[str, ...] = ("stop", "continue")
 OnFailure = choice("nonlinear on_failure", NONLINEAR_FAILURE)
+#: The nonlinear methods of a time step (fdmm.nonlinear.iterate dispatches on them).
+NONLINEAR_METHODS: tuple[str, ...] = ("picard", "newton", "picard-newton")
+Method = choice("nonlinear method", NONLINEAR_METHODS)
 
 
 class NonlinearConfig(Section):
-    """``[nonlinear]``: the Picard iterations of a time step whose viscosity depends on the strain rate.
+    """``[nonlinear]``: the iterations of a time step whose viscosity depends on the strain rate.
 
     Each iteration evaluates the viscosity at the markers from the current iterate's strain-rate
-    invariant (and pressure), interpolates it to the grid and solves the Stokes equations, until the
-    relative nonlinear residual ``||A(x) x - b(x)|| / ||b(x)||`` of the momentum and continuity
-    equations is at most ``rtol`` or its absolute value at most ``atol`` (docs/rheology.md). Models
-    without a strain-rate-dependent law take one solve and ignore these keys.
+    invariant (and pressure), interpolates it to the grid and solves the Stokes equations (Picard) or
+    takes a Newton step (``method``; docs/rheology-newton.md), until the relative nonlinear residual
+    ``||A(x) x - b(x)|| / ||b(x)||`` of the momentum and continuity equations is at most ``rtol`` or
+    its absolute value at most ``atol`` (docs/rheology.md). Models without a strain-rate-dependent
+    law take one solve and ignore these keys.
     """
 
-    max_iterations: Integer = Field(20, ge=1, description="Most Stokes solves (Picard iterations) per time step.")
+    max_iterations: Integer = Field(20, ge=1, description=(
+        "Most Stokes solves (Picard iterations, Newton steps) per time step."))
     rtol: float = Field(1e-6, gt=0.0, lt=1.0, allow_inf_nan=False, description=(
         "Relative nonlinear residual ||A(x) x - b(x)|| / ||b(x)|| (2-norm) at or below which the iterations stop."))
     atol: float | None = Field(None, gt=0.0, allow_inf_nan=False, description=(
@@ -547,6 +552,19 @@ class NonlinearConfig(Section):
     on_failure: OnFailure = Field("stop", description=(
         "When max_iterations solves miss the tolerances: 'stop' the run with an error, or 'continue' with a "
         "warning (counted in diagnostics.csv, column nonlinear_unconverged)."))
+    method: Method = Field("picard", description=(
+        "'picard' (solve with the viscosity of the last iterate), 'newton' (Jacobian-free Newton-Krylov, "
+        "preconditioned by the Picard matrix), or 'picard-newton' (Picard until the relative residual is at "
+        "most switch_rtol, then Newton); docs/rheology-newton.md."))
+    switch_rtol: float = Field(1e-2, gt=0.0, lt=1.0, allow_inf_nan=False, description=(
+        "method = 'picard-newton': the relative nonlinear residual at or below which Newton takes over."))
+    line_search: bool = Field(True, description=(
+        "Newton: backtrack along each step until ||F|| falls (Armijo); false takes every full step."))
+    inner_rtol: float | None = Field(None, gt=0.0, lt=1.0, allow_inf_nan=False, description=(
+        "Newton: relative residual of the inner GMRES solve of J dx = -F; default none: adaptive "
+        "(Eisenstat-Walker, at most 0.1)."))
+    max_inner_iterations: Integer = Field(40, ge=1, description=(
+        "Newton: most GMRES iterations (Jacobian-vector products) per Newton step."))
 
 
 TemperatureExpression = expression(("x", "y"), numbers=True)
