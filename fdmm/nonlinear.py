@@ -65,6 +65,12 @@ class PicardResult:
     converged : bool
     evaluation : fdmm.rheology.Evaluation or None
         The markers' elastic and plastic state at ``x_k`` (models with elasticity or plasticity).
+    methods : list of str
+        Newton (:mod:`fdmm.newton`): the step taken from each iterate, ``"picard"`` or ``"newton"``.
+    step_lengths : list of float
+        Newton: the accepted length of each step (1 for Picard steps).
+    inner : list of int
+        Newton: the GMRES iterations of every Newton step tried.
     """
 
     solution: StokesSolution
@@ -74,11 +80,19 @@ class PicardResult:
     absolute: list = field(default_factory=list)
     converged: bool = True
     evaluation: object = None
+    methods: list = field(default_factory=list)
+    step_lengths: list = field(default_factory=list)
+    inner: list = field(default_factory=list)
 
     @property
     def iterations(self) -> int:
         """The number of Stokes solves of the step."""
         return len(self.residuals)
+
+    @property
+    def inner_iterations(self) -> int:
+        """The GMRES iterations (Jacobian-vector products) of the step, 0 for Picard."""
+        return int(sum(self.inner))
 
 
 def solution_vector(assembler: StokesAssembler, system, sol: StokesSolution) -> np.ndarray:
@@ -174,7 +188,17 @@ def picard(model: "Model", fields: GridFields, sol: StokesSolution) -> PicardRes
     return out
 
 
-def failure_message(step: int, out: PicardResult, cfg) -> str:
+def iterate(model: "Model", fields: GridFields, sol: StokesSolution) -> PicardResult:
+    """A time step's nonlinear iterations by ``nonlinear.method``: :func:`picard`, or Newton
+    (``"newton"``, ``"picard-newton"``: :func:`fdmm.newton.newton`); arguments and result as for :func:`picard`."""
+    if model.config.nonlinear.method == "picard":
+        return picard(model, fields, sol)
+    from fdmm.newton import newton
+
+    return newton(model, fields, sol)
+
+
+def failure_message(step: int, out: PicardResult, cfg, method: str = "Picard") -> str:
     """The one-line account of a step whose iterations missed the tolerances."""
     history = ", ".join(f"{r:.3g}" for r in out.residuals)
     atol = ("" if cfg.atol is None
@@ -184,10 +208,14 @@ def failure_message(step: int, out: PicardResult, cfg) -> str:
         action += "nonlinear.on_failure = 'continue'"
     else:
         action = "the run continues (nonlinear.on_failure = 'continue')"
-    return (f"step {step}: the Picard iterations did not converge in nonlinear.max_iterations = "
+    return (f"step {step}: the {method} iterations did not converge in nonlinear.max_iterations = "
             f"{cfg.max_iterations} Stokes solves: relative nonlinear residual history [{history}], last not "
-            f"<= nonlinear.rtol = {cfg.rtol:g}{atol}; {action} (docs/rheology.md, 'Picard iterations')")
+            f"<= nonlinear.rtol = {cfg.rtol:g}{atol}; {action} ({DOCS[method]})")
 
 
-__all__ = ["PicardResult", "picard", "nonlinear_residual", "solution_vector", "NonlinearConvergenceError",
+#: Where each method's iterations are described.
+DOCS = {"Picard": "docs/rheology.md, 'Picard iterations'", "Newton": "docs/rheology-newton.md"}
+
+
+__all__ = ["PicardResult", "picard", "iterate", "nonlinear_residual", "solution_vector", "NonlinearConvergenceError",
            "NonlinearConvergenceWarning"]

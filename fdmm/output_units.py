@@ -37,6 +37,7 @@ DIAGNOSTIC_UNITS: dict[str, str] = {
     **{f"heat_flow_{side}": "W/m" for side in ("left", "right", "bottom", "top")},
     "heat_content_start": "J/m", "subgrid_max_change": "K", "steady_change": "1", "eta_cut_min": "1",
     "eta_cut_max": "1", "nonlinear_iterations": "1", "nonlinear_residual": "1", "nonlinear_unconverged": "1",
+    "nonlinear_inner": "1",
 }
 #: Coordinates of the ParaView files and the time stamps of the ``.pvd`` collections.
 COORDINATE_UNITS: dict[str, str] = {"coordinates": "m", "time": "s"}

@@ -46,7 +46,7 @@ from fdmm.invariants import Invariants, invariants
 from fdmm.markers import Markers
 from fdmm.materials import MaterialTable, check_viscosity_span, limit_viscosity
 from fdmm.memory import check_fits
-from fdmm.nonlinear import PicardResult, picard
+from fdmm.nonlinear import PicardResult, iterate
 from fdmm.population import control_population
 from fdmm.pressure import lithostatic_pressure, total_pressure
 from fdmm.rheology import Rheology, start_rates
@@ -59,7 +59,7 @@ DIAGNOSTIC_COLUMNS = [
     "repeats", "T_mean", "T_max_change", "heat_content", "nu_top", "nu_bottom",
     "dt_courant", "heating", "heat_flow_left", "heat_flow_right", "heat_flow_bottom", "heat_flow_top",
     "heat_content_start", "subgrid_max_change", "steady_change", "eta_cut_min", "eta_cut_max",
-    "nonlinear_iterations", "nonlinear_residual", "nonlinear_unconverged",
+    "nonlinear_iterations", "nonlinear_residual", "nonlinear_unconverged", "nonlinear_inner",
 ]
 #: Most repeats of a step's energy solve with a proportionally smaller ``dt``.
 MAX_REPEATS = 20
@@ -508,7 +508,7 @@ class Model:
         sol = self.solve_stokes(fields)
         nonlinear = PicardResult(sol, fields, None, [sol.residual], [math.nan])
         if self.iterates:  # the system depends on its solution: iterate to its own viscosity
-            nonlinear = picard(self, fields, sol)
+            nonlinear = iterate(self, fields, sol)  # nonlinear.method: Picard or Newton
             sol, fields = nonlinear.solution, nonlinear.fields
             props["viscosity"] = nonlinear.viscosity
         return sol, fields, nonlinear
@@ -585,7 +585,7 @@ class Model:
             "stokes_residual": sol.residual, "t_properties": c1 - c0, "t_to_grid": c2 - c1, "t_solve": c3 - c2,
             "t_energy": c4 - c3, "t_to_markers": c5 - c4, "t_advect": c6 - c5, "t_population": c7 - c6,
             "nonlinear_iterations": nonlinear.iterations, "nonlinear_residual": nonlinear.residuals[-1],
-            "nonlinear_unconverged": int(not nonlinear.converged),
+            "nonlinear_unconverged": int(not nonlinear.converged), "nonlinear_inner": nonlinear.inner_iterations,
         })
         ph = self.config.physics
         if ph.eta_min is not None or ph.eta_max is not None:  # the columns stay empty without cut-offs
