@@ -30,10 +30,11 @@ def channel_run(nodes: int, table: str):
     return model, model.advance()
 
 
-def plastic(method: str, nodes: int = 21, extra: str = "") -> str:
-    """A von Mises layer (eta = 1, C = 2.2) with a weak circular inclusion (eta = 1e-3, radius 0.1) under
-    pure-shear compression (vx = -x, vy = y on every side): the stress concentrates at the inclusion's
-    flanks and about 40 % of the markers yield (measured), the rest of the layer stays viscous."""
+def plastic(method: str, nodes: int = 21, extra: str = "", cohesion: float = 2.2, inclusion: float = 1e-3) -> str:
+    """A von Mises layer (eta = 1, cohesion C) with a weak circular inclusion (radius 0.1) under pure-shear
+    compression (vx = -x, vy = y on every side). With C = 2.2 and an inclusion of 1e-3 the stress concentrates
+    at the inclusion's flanks and about 40 % of the markers yield (measured), the rest stays viscous; with
+    C = 0.3 and 1e-6 most of the layer yields around a nearly stress-free hole."""
     return f"""
 [model]
 background = "layer"
@@ -52,10 +53,10 @@ energy = false
 [materials.layer]
 density = 1.0
 viscosity = 1.0
-plasticity = {{cohesion = 2.2}}
+plasticity = {{cohesion = {cohesion}}}
 [materials.inclusion]
 density = 1.0
-viscosity = 1e-3
+viscosity = {inclusion}
 [[layout]]
 shape = "circle"
 material = "inclusion"
@@ -78,7 +79,7 @@ max_dt = 1e-3
 [nonlinear]
 method = "{method}"
 rtol = 1e-8
-max_iterations = 60
+{"" if "max_iterations" in extra else "max_iterations = 60"}
 {extra}
 """
 
@@ -149,6 +150,32 @@ def test_plastic_inclusion_converges_with_line_search():
     assert n.iterations * 3 <= p.iterations, (n.residuals, p.residuals)
     scale = np.abs(runs["picard"].solution.vx).max()
     assert np.abs(runs["newton"].solution.vx - runs["picard"].solution.vx).max() < 1e-5 * scale
+
+
+def test_the_line_search_carries_newton_on_a_weak_plastic_layer():
+    """Measured (21 nodes, C = 0.3, inclusion 1e-6, rtol 1e-8): Picard 53 solves; Newton 8, its second and
+    third steps cut to 0.19 and 0.42 by the line search (the relative residual 2.67, 4.0e-2, 3.2e-2, 1.8e-2,
+    6.5e-3, 6.7e-4, 1.0e-5, 4.0e-9)."""
+    runs = {}
+    for method in ("picard", "newton"):
+        runs[method] = Model(load_model(tomllib.loads(plastic(method, cohesion=0.3, inclusion=1e-6)))).advance()
+    p, n = runs["picard"].nonlinear, runs["newton"].nonlinear
+    assert p.converged and n.converged
+    assert min(n.step_lengths) < 0.5 and n.step_lengths[-1] == 1.0  # backtracked far out, full steps at the end
+    assert float(np.mean(n.evaluation.yielding)) > 0.8
+    assert n.iterations * 4 <= p.iterations, (n.residuals, p.residuals)
+
+
+@pytest.mark.slow
+def test_without_line_search_newton_diverges_on_the_weak_plastic_layer():
+    """Measured at 31 nodes: full steps diverge (relative residual 1e7 after 15 solves); with the line search
+    13 solves to 3e-9 (Picard: 91 at 41 nodes)."""
+    full = Model(load_model(tomllib.loads(plastic("newton", 31, "line_search = false\nmax_iterations = 15\n"
+                                                             "on_failure = 'continue'", 0.3, 1e-6))))
+    with pytest.warns(NonlinearConvergenceWarning):
+        assert not full.advance().nonlinear.converged
+    searched = Model(load_model(tomllib.loads(plastic("newton", 31, "", 0.3, 1e-6)))).advance()
+    assert searched.nonlinear.converged and min(searched.nonlinear.step_lengths) < 0.5
 
 
 def test_the_linear_solver_keeps_its_analysis_across_newton_steps():
