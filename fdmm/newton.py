@@ -31,7 +31,7 @@ interpolation and an assembly) and the preconditioner's triangular solves.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -288,7 +288,7 @@ def newton(model: "Model", fields: GridFields, sol: StokesSolution) -> PicardRes
         step = None
         if newton_phase:
             tol = forcing(cfg, out.residuals if out.methods and out.methods[-1] == "newton" else [], tol)
-            step = _newton_step(model, fields, it, cfg, tol, out)
+            step = _newton_step(model, fields, it, cfg, tol, out, picard_sol)
         if step is None:  # Picard's step (before the switch, or where the line search failed)
             out.methods.append("picard")
             out.step_lengths.append(1.0)
@@ -302,9 +302,13 @@ def newton(model: "Model", fields: GridFields, sol: StokesSolution) -> PicardRes
     return out
 
 
-def _newton_step(model: "Model", fields: GridFields, it: Iterate, cfg, tol: float,
-                 out: PicardResult) -> Iterate | None:
-    """One Newton step from ``it`` (GMRES to ``tol``, then the line search); ``None`` where it fails."""
+def _newton_step(model: "Model", fields: GridFields, it: Iterate, cfg, tol: float, out: PicardResult,
+                 solved: StokesSolution) -> Iterate | None:
+    """One Newton step from ``it`` (GMRES to ``tol``, then the line search); ``None`` where it fails.
+
+    The new iterate is no linear solve's: its ``residual`` (``stokes_residual`` in the diagnostics) is
+    its residual in its own system, ``info`` and ``timings`` those of the step's solve ``solved``.
+    """
     F = StepResidual(model, fields, it)
     dx, inner, _ = fgmres(lambda v: jacobian_vector(F, v), preconditioner(model, it.system), -F.F, tol,
                           cfg.max_inner_iterations)
@@ -314,6 +318,8 @@ def _newton_step(model: "Model", fields: GridFields, it: Iterate, cfg, tol: floa
         return None
     out.methods.append("newton")
     out.step_lengths.append(a)
+    step.solution = replace(step.solution, residual=step.relative, info=dict(solved.info),
+                            timings=dict(solved.timings))
     return step
 
 

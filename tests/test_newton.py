@@ -123,6 +123,9 @@ def test_newton_reaches_picards_solution_in_far_fewer_solves(channels):
     assert picard.row["nonlinear_inner"] == 0
     assert newton.row["nonlinear_inner"] == sum(newton.nonlinear.inner) > 0
     assert newton.row["nonlinear_iterations"] == newton.nonlinear.iterations
+    # A Newton iterate is no linear solve's: its stokes_residual is its residual in its own system.
+    assert newton.row["stokes_residual"] == newton.nonlinear.residuals[-1]
+    assert newton.solution.info["backend"] == "superlu"
     scale = np.abs(picard.solution.vx).max()
     assert np.abs(newton.solution.vx - picard.solution.vx).max() < 1e-8 * scale
     assert np.abs(newton.solution.vy - picard.solution.vy).max() < 1e-8 * scale
@@ -269,7 +272,7 @@ def test_bad_newton_keys_are_refused(table, words):
 def test_newton_defaults():
     nl = load_model(tomllib.loads(channel(11, ""))).nonlinear
     assert (nl.method, nl.switch_rtol, nl.line_search, nl.inner_rtol, nl.max_inner_iterations) == (
-        "picard", 1e-2, True, None, 40)
+        "picard", 1e-1, True, None, 40)
     with warnings.catch_warnings():
         warnings.simplefilter("error", NonlinearConvergenceWarning)
         _, result = channel_run(11, "method = 'picard-newton'")
