@@ -556,7 +556,7 @@ class NonlinearConfig(Section):
         "'picard' (solve with the viscosity of the last iterate), 'newton' (Jacobian-free Newton-Krylov, "
         "preconditioned by the Picard matrix), or 'picard-newton' (Picard until the relative residual is at "
         "most switch_rtol, then Newton); docs/rheology-newton.md."))
-    switch_rtol: float = Field(1e-2, gt=0.0, lt=1.0, allow_inf_nan=False, description=(
+    switch_rtol: float = Field(1e-1, gt=0.0, lt=1.0, allow_inf_nan=False, description=(
         "method = 'picard-newton': the relative nonlinear residual at or below which Newton takes over."))
     line_search: bool = Field(True, description=(
         "Newton: backtrack along each step until ||F|| falls (Armijo); false takes every full step."))
