@@ -50,8 +50,8 @@ ARMIJO = 1e-4
 MAX_BACKTRACKS = 8
 #: Eisenstat-Walker (choice 2): the inner tolerance ``GAMMA (r_k / r_{k-1})^ALPHA``, at most ``MAX_FORCING``.
 GAMMA, ALPHA, MAX_FORCING = 0.9, 2.0, 0.1
-#: The least inner tolerance: below it the difference quotients' own error (about 1e-7 relative,
-#: docs/rheology-newton.md) decides, not GMRES.
+#: The least inner tolerance: below it the difference quotients' own error (1e-6 to 1e-5 relative for
+#: the forward difference, measured in docs/rheology-newton.md) decides, not GMRES.
 MIN_FORCING = 1e-6
 
 
@@ -138,10 +138,11 @@ class StepResidual:
 def jacobian_vector(F: StepResidual, v: np.ndarray, central: bool = False) -> np.ndarray:
     """The directional difference ``J(x_k) v`` of ``F`` at the step's point.
 
-    Forward: ``(F(x + h v) - F(x)) / h`` with ``h = sqrt(eps) (1 + ||x||) / ||v||`` (the error is
-    ``O(h)`` truncation plus ``O(eps / h)`` round-off, both about ``1e-8`` relative); central:
-    ``(F(x + h v) - F(x - h v)) / (2 h)`` with ``h = eps^(1/3) (1 + ||x||) / ||v||``, two
-    evaluations. Measured accuracy: docs/rheology-newton.md.
+    Forward: ``(F(x + h v) - F(x)) / h`` with ``h = sqrt(eps) (1 + ||x||) / ||v||`` (``O(h)``
+    truncation plus ``O(eps / h)`` round-off; measured 2e-6 to 2e-5 relative on the power-law
+    channel); central: ``(F(x + h v) - F(x - h v)) / (2 h)`` with ``h = eps^(1/3) (1 + ||x||) / ||v||``,
+    two evaluations (measured below 1e-6). docs/rheology-newton.md: the forward difference does
+    not limit the quadratic phase there, so Newton uses it.
     """
     vnorm = float(np.linalg.norm(v))
     if vnorm == 0.0:

@@ -20,6 +20,9 @@ solution is the one the step's own data path would give for its viscosity.
 Only the viscosity is re-evaluated: density and the thermal properties keep the values of the
 start of the step. Models without a strain-rate-dependent law take one solve (their system does
 not depend on the solution) and skip all of this.
+
+:func:`iterate` dispatches on ``nonlinear.method``: :func:`picard` here, Newton's method in
+:mod:`fdmm.newton` (the same residual, stopping rule, failure behaviour and result type).
 """
 
 from __future__ import annotations
@@ -38,7 +41,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 
 class NonlinearConvergenceError(RuntimeError):
-    """A time step's Picard iterations missed ``nonlinear.rtol`` / ``atol`` in ``max_iterations`` solves."""
+    """A time step's nonlinear iterations (Picard or Newton) missed ``nonlinear.rtol`` / ``atol`` in
+    ``max_iterations`` solves."""
 
 
 class NonlinearConvergenceWarning(RuntimeWarning):

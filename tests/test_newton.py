@@ -115,7 +115,7 @@ def test_newton_converges_quadratically_near_the_solution(channels):
 
 def test_newton_reaches_picards_solution_in_far_fewer_solves(channels):
     """Measured at 41 nodes to 1e-10: Picard 29 solves, Newton 5 (adaptive inner tolerance, 15 GMRES
-    iterations in all); the velocities agree to a few 1e-10 of the largest velocity."""
+    iterations in all); the velocities agree to 7.5e-10 of the largest velocity."""
     (_, picard), (model, newton) = channels["picard"], channels["newton"]
     assert picard.nonlinear.converged and newton.nonlinear.converged
     assert newton.nonlinear.residuals[-1] <= TIGHT
