@@ -169,6 +169,25 @@ def test_the_line_search_carries_newton_on_a_weak_plastic_layer():
     assert n.iterations * 4 <= p.iterations, (n.residuals, p.residuals)
 
 
+def test_a_visco_elasto_plastic_model_takes_newton_to_picards_stresses():
+    """The inclusion model with a Maxwell layer (G = 1, dt_e = dt = 0.2, C = 1) at 11 nodes, two steps: the
+    history force depends on the iterate (chi = eta_vep / Z), so it is part of F. Measured: Picard 10 and 8
+    solves, Newton 4 and 4; the markers' stresses agree to 1.3e-8 of the largest."""
+    runs = {}
+    for method in ("picard", "newton"):
+        text = plastic(method, 11, "", 1.0, 1e-3).replace("plasticity = {cohesion = 1.0}",
+                                                         "plasticity = {cohesion = 1.0}\nshear_modulus = 1.0")
+        text = text.replace("max_dt = 1e-3", "max_dt = 0.2") + "\n[elasticity]\ntime_step = 0.2\n"
+        model = Model(load_model(tomllib.loads(text)))
+        runs[method] = (model, [model.advance().nonlinear.iterations for _ in range(2)])
+    (picard, p_counts), (newton, n_counts) = runs["picard"], runs["newton"]
+    assert all(n < p for n, p in zip(n_counts, p_counts)), (n_counts, p_counts)
+    assert newton.markers["yielding"].any()
+    scale = np.abs(picard.markers["tau_xx"]).max()
+    for name in ("tau_xx", "tau_xy"):
+        assert np.abs(newton.markers[name] - picard.markers[name]).max() < 1e-6 * scale
+
+
 @pytest.mark.slow
 def test_without_line_search_newton_diverges_on_the_weak_plastic_layer():
     """Measured at 31 nodes: full steps diverge (relative residual 1e7 after 15 solves); with the line search
