@@ -219,7 +219,8 @@ def test_the_linear_solver_keeps_its_analysis_across_newton_steps():
 def test_the_jacobian_vector_product_forward_and_central_agree():
     """Near the solution (after two Newton steps) along the first GMRES direction (the Picard step): measured
     relative difference about 2e-6, the forward difference's own error (docs/rheology-newton.md)."""
-    model, result = channel_run(21, "rtol = 1e-14\nmax_iterations = 3\nmethod = 'newton'\non_failure = 'continue'")
+    with pytest.warns(NonlinearConvergenceWarning):  # stopped after two Newton steps, on purpose
+        model, result = channel_run(21, "rtol = 1e-14\nmax_iterations = 3\nmethod = 'newton'\non_failure = 'continue'")
     it = evaluate(model, result.nonlinear.fields, result.solution)
     F = StepResidual(model, result.nonlinear.fields, it)
     assert np.linalg.norm(F.F) == pytest.approx(it.absolute)  # at x_k: Picard's residual
