@@ -20,6 +20,9 @@ solution is the one the step's own data path would give for its viscosity.
 Only the viscosity is re-evaluated: density and the thermal properties keep the values of the
 start of the step. Models without a strain-rate-dependent law take one solve (their system does
 not depend on the solution) and skip all of this.
+
+:func:`iterate` dispatches on ``nonlinear.method``: :func:`picard` here, Newton's method in
+:mod:`fdmm.newton` (the same residual, stopping rule, failure behaviour and result type).
 """
 
 from __future__ import annotations
@@ -33,7 +36,8 @@ from fdmm.stokes import StokesAssembler, StokesSolution
 
 
 class NonlinearConvergenceError(RuntimeError):
-    """A time step's Picard iterations missed ``nonlinear.rtol`` / ``atol`` in ``max_iterations`` solves."""
+    """A time step's nonlinear iterations (Picard or Newton) missed ``nonlinear.rtol`` / ``atol`` in
+    ``max_iterations`` solves."""
 
 
 class NonlinearConvergenceWarning(RuntimeWarning):
@@ -60,6 +64,12 @@ class PicardResult:
     converged : bool
     evaluation : fdmm.rheology.Evaluation or None
         The markers' elastic and plastic state at ``x_k`` (models with elasticity or plasticity).
+    methods : list of str
+        Newton (:mod:`fdmm.newton`): the step taken from each iterate, ``"picard"`` or ``"newton"``.
+    step_lengths : list of float
+        Newton: the accepted length of each step (1 for Picard steps).
+    inner : list of int
+        Newton: the GMRES iterations of every Newton step tried.
     """
 
     solution: StokesSolution
@@ -69,11 +79,19 @@ class PicardResult:
     absolute: list = field(default_factory=list)
     converged: bool = True
     evaluation: object = None
+    methods: list = field(default_factory=list)
+    step_lengths: list = field(default_factory=list)
+    inner: list = field(default_factory=list)
 
     @property
     def iterations(self) -> int:
         """The number of Stokes solves of the step."""
         return len(self.residuals)
+
+    @property
+    def inner_iterations(self) -> int:
+        """The GMRES iterations (Jacobian-vector products) of the step, 0 for Picard."""
+        return int(sum(self.inner))
 
 
 def solution_vector(assembler: StokesAssembler, system, sol: StokesSolution) -> np.ndarray:
@@ -169,7 +187,7 @@ def picard(model, fields: GridFields, sol: StokesSolution) -> PicardResult:
     return out
 
 
-def failure_message(step: int, out: PicardResult, cfg) -> str:
+def failure_message(step: int, out: PicardResult, cfg, method: str = "Picard") -> str:
     """The one-line account of a step whose iterations missed the tolerances."""
     history = ", ".join(f"{r:.3g}" for r in out.residuals)
     atol = ("" if cfg.atol is None
@@ -179,9 +197,13 @@ def failure_message(step: int, out: PicardResult, cfg) -> str:
         action += "nonlinear.on_failure = 'continue'"
     else:
         action = "the run continues (nonlinear.on_failure = 'continue')"
-    return (f"step {step}: the Picard iterations did not converge in nonlinear.max_iterations = "
+    return (f"step {step}: the {method} iterations did not converge in nonlinear.max_iterations = "
             f"{cfg.max_iterations} Stokes solves: relative nonlinear residual history [{history}], last not "
-            f"<= nonlinear.rtol = {cfg.rtol:g}{atol}; {action} (docs/rheology.md, 'Picard iterations')")
+            f"<= nonlinear.rtol = {cfg.rtol:g}{atol}; {action} ({DOCS[method]})")
+
+
+#: Where each method's iterations are described.
+DOCS = {"Picard": "docs/rheology.md, 'Picard iterations'", "Newton": "docs/rheology.md, 'Newton iterations'"}
 
 
 __all__ = ["PicardResult", "picard", "nonlinear_residual", "solution_vector", "NonlinearConvergenceError",
