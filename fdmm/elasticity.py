@@ -25,8 +25,12 @@ from fdmm.grid import Grid
 
 
 def maxwell(eta: np.ndarray, Z: np.ndarray) -> np.ndarray:
-    """The visco-elastic viscosity ``1 / (1/eta + 1/Z)`` (``Z = inf``: ``eta``, a purely viscous material)."""
-    return eta * Z / (eta + Z) if np.all(np.isfinite(Z)) else np.where(np.isfinite(Z), eta * Z / (eta + Z), eta)
+    """The visco-elastic viscosity ``1 / (1/eta + 1/Z)`` (``Z = inf``: ``eta``, a purely viscous material).
+
+    Written ``eta / (1 + eta / Z)``, which is ``eta`` at ``Z = inf`` without forming ``inf / inf``
+    (whose invalid-value warning reached every viscous-plastic run).
+    """
+    return eta / (1.0 + eta / Z)
 
 
 def rotate(tau_xx: np.ndarray, tau_xy: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -202,3 +202,19 @@ def test_history_force_is_the_divergence_of_the_stress():
     assert not fx[:, [0, -1]].any() and not fy[[0, -1], :].any()
     fx0, _ = history_force(g, sxx, sxy, {"bottom": True})
     assert not np.allclose(fx0[0, 1:-1], fx[0, 1:-1])  # a free-slip wall carries no shear stress
+
+
+def test_maxwell_viscosity_of_viscous_markers_warns_nothing():
+    """``Z = inf`` (no shear modulus) gives ``eta`` exactly, without an invalid-value warning: the
+    former ``np.where`` formed ``inf / inf`` for every viscous marker of a plastic model."""
+    import warnings
+
+    from fdmm.elasticity import maxwell
+
+    eta = np.array([1.0, 2.0, 3.0])
+    Z = np.array([np.inf, 1.0, 3.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = maxwell(eta, Z)
+        assert maxwell(eta, np.full(3, np.inf)).tolist() == eta.tolist()
+    assert out[0] == 1.0 and out[1] == pytest.approx(2.0 / 3.0, rel=1e-15) and out[2] == pytest.approx(1.5, rel=1e-15)
