@@ -88,7 +88,15 @@ def test_dirichlet_means_a_prescribed_value_for_both_fields():
     assert _file_side("velocity", "dirichlet") == "velocity" == _api_side("velocity", "dirichlet")
 
 
-@pytest.mark.parametrize("name", sorted(builtin_models()))
+# The built-in models that v0.1 wrote out (later models, e.g. shear-band, have no v0.1 file).
+V0_1_MODELS = sorted(p.stem for p in DATA.glob("*.toml"))
+
+
+def test_v0_1_models_are_still_built_in():
+    assert len(V0_1_MODELS) == 7 and set(V0_1_MODELS) <= set(builtin_models())
+
+
+@pytest.mark.parametrize("name", V0_1_MODELS)
 def test_model_toml_written_by_v0_1_still_loads(name):
     old = load_model((DATA / f"{name}.toml").read_text())
     cfg = load_model(name)
