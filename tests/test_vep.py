@@ -299,3 +299,19 @@ def test_subgrid_stress_diffusion_relaxes_marker_noise_only():
         uniform.advance()
         assert np.allclose(uniform.markers["tau_xx"], 1.0 / (1.0 + dt), rtol=1e-12)  # relaxation only
     assert spread[1.0] < 0.99 * spread[0.0], spread
+
+
+def test_maxwell_viscosity_of_viscous_markers_warns_nothing():
+    """``Z = inf`` (no shear modulus) gives ``eta`` exactly, without an invalid-value warning: the
+    former ``np.where`` formed ``inf / inf`` for every viscous marker of a plastic model."""
+    import warnings
+
+    from fdmm.elasticity import maxwell
+
+    eta = np.array([1.0, 2.0, 3.0])
+    Z = np.array([np.inf, 1.0, 3.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = maxwell(eta, Z)
+        assert maxwell(eta, np.full(3, np.inf)).tolist() == eta.tolist()
+    assert out[0] == 1.0 and out[1] == pytest.approx(2.0 / 3.0, rel=1e-15) and out[2] == pytest.approx(1.5, rel=1e-15)
