@@ -73,6 +73,11 @@ class PhasePlasticity:
         return cls(np.array(cols[0], dtype=bool), *(np.array(c, dtype=float) for c in cols[1:]))
 
     @property
+    def softens(self) -> bool:
+        """Whether any phase's cohesion or friction angle changes with the plastic strain."""
+        return bool(np.any(self.cohesion_softened != self.cohesion) or np.any(self.friction_softened != self.friction))
+
+    @property
     def needs_pressure(self) -> bool:
         """Whether a yield stress depends on the pressure (a friction angle above zero)."""
         return bool(np.any(self.friction[self.plastic] > 0) or np.any(self.friction_softened[self.plastic] > 0))
@@ -88,6 +93,11 @@ class PhasePlasticity:
         P : ndarray or None
             The total pressure at the markers (``None``: all friction angles are zero).
         """
+        if not self.softens:  # per-phase constants: two gathers instead of the softening's arithmetic
+            tau_y = np.where(self.plastic, self.cohesion * np.cos(self.friction), np.inf)[phase]
+            if P is not None:
+                tau_y = tau_y + np.maximum(P, 0.0) * np.sin(self.friction)[phase]
+            return tau_y
         w = np.clip((plastic_strain - self.e0[phase]) / (self.e1[phase] - self.e0[phase]), 0.0, 1.0)
         C = self.cohesion[phase] + w * (self.cohesion_softened[phase] - self.cohesion[phase])
         phi = self.friction[phase] + w * (self.friction_softened[phase] - self.friction[phase])

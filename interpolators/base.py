@@ -57,6 +57,22 @@ INDEX_REFINE = 2
 # ----------------------------------------------------------------------------
 # the interface
 # ----------------------------------------------------------------------------
+#: Below this many values the finiteness checks use numpy's vectorised sum; above it the parallel kernel
+#: (on shared cores a parallel kernel's thread start costs a millisecond or more: 2.4 ms against 0.05 ms for
+#: 70 000 markers, measured on the spiegelman-2016 model).
+PARALLEL_CHECK = 1 << 20
+
+
+def all_finite(v: np.ndarray) -> bool:
+    """Whether every entry of the contiguous float array ``v`` is finite.
+
+    A finite sum proves it; a sum that overflows (or is NaN) is checked entry by entry.
+    """
+    if v.size >= PARALLEL_CHECK:
+        return _kernels.nonfinite_probe(v) == 0.0
+    return bool(np.isfinite(v.sum()) or np.isfinite(v).all())
+
+
 def fixed_stencil_fits(radius: float, grid: Grid, shape: tuple[int, int]) -> bool:
     """Whether the fixed 4 x 4 to-markers stencil (:func:`interpolators._kernels.block4_start`) applies.
 
@@ -214,7 +230,7 @@ class Interpolator:
             raise InterpolatorError(f"values has shape {v.shape}, expected ({len(markers)},) (one per marker)")
         if v.dtype != np.float64 or not v.flags.c_contiguous:
             v = np.ascontiguousarray(v, dtype=np.float64)
-        if _kernels.nonfinite_probe(v) != 0.0:
+        if not all_finite(v):
             bad = np.flatnonzero(~np.isfinite(v))
             raise InterpolatorError(f"{bad.size} marker value(s) are not finite; first is marker {int(bad[0])} "
                                     f"(value {float(v[bad[0]])!r})")
@@ -370,7 +386,7 @@ class Interpolator:
         self._interpolate(f, grid, loc, markers.x, markers.y, out)
         self.diagnostics["empty_markers_filled"] = 0
         self.diagnostics["empty_markers"] = np.empty(0, np.int64)
-        nbad = _kernels.count_nan(out) if len(markers) else 0
+        nbad = _kernels.count_nan(out) if len(markers) and not all_finite(out) else 0
         if nbad:
             idx = np.flatnonzero(np.isnan(out))
             m = int(idx[0])

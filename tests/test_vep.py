@@ -163,6 +163,13 @@ def test_drucker_prager_yield_stress_and_softening():
     assert tau_y[3] == pytest.approx(1.5 * math.cos(rad(20)), rel=1e-14)  # tension: P taken as 0
     assert tau_y[4] == np.inf  # a phase without plasticity never yields
     assert pp.needs_pressure
+    # Without softening the per-phase path gives the same numbers as the softening arithmetic.
+    plain = PhasePlasticity.from_configs([None, PlasticityConfig(cohesion=2.0, friction=30.0)])
+    assert pp.softens and not plain.softens
+    tau_plain = plain.yield_stress(phase, strain, P)
+    assert tau_plain[4] == np.inf and tau_plain[0] == pytest.approx(tau_y[0], rel=1e-15)
+    assert tau_plain[3] == pytest.approx(2.0 * math.cos(rad(30)), rel=1e-15)
+    assert np.array_equal(tau_plain[:4], np.full(4, 2.0 * math.cos(rad(30))) + np.maximum(P[:4], 0) * math.sin(rad(30)))
 
 
 def test_return_map_limits_the_stress():
