@@ -60,7 +60,7 @@ def test_layout_has_the_papers_areas():
 
 def test_coarse_picard_iterations_at_5_mm_per_year():
     """Measured at 121 x 37: the residual falls below 1e-3 after 26 solves, at every solve."""
-    model, step = first_step("nonlinear.rtol=1e-3")
+    model, step = first_step("nonlinear.method=picard", "nonlinear.rtol=1e-3")
     res = step.nonlinear.residuals
     assert step.nonlinear.converged and 24 <= step.nonlinear.iterations <= 28
     assert res[0] == pytest.approx(3.43e-2, rel=0.05)
@@ -77,9 +77,45 @@ MEASURED = {2.5: (31, 74, 2.84e-5), 5.0: (26, 97, 8.92e-5), 12.5: (14, 58, 1.99e
 @pytest.mark.parametrize("u0", sorted(MEASURED))
 def test_picard_at_the_three_velocities(u0):
     """The table of docs/plastic-benchmarks.md: 100 Picard solves at each of the paper's velocities."""
-    _, step = first_step(f"constants.U0={u0}", "nonlinear.max_iterations=100")
+    _, step = first_step(f"constants.U0={u0}", "nonlinear.method=picard", "nonlinear.rtol=1e-5",
+                         "nonlinear.max_iterations=100", "nonlinear.on_failure=continue")
     res = step.nonlinear.residuals
     to_3, to_4, last = MEASURED[u0]
     assert not step.nonlinear.converged and len(res) == 100  # rtol = 1e-5 is not reached in 100
     assert abs(first_below(res, 1e-3) - to_3) <= 2 and abs(first_below(res, 1e-4) - to_4) <= 4
     assert res[-1] == pytest.approx(last, rel=0.2)
+
+
+# U0 (mm/yr) -> Newton steps to a relative residual of 1e-8 (the iterates counted as in the Picard table:
+# the first, viscous solve is one), measured at 121 x 37 with the default line search and forcing.
+NEWTON = {2.5: 35, 5.0: 55, 12.5: 22}
+
+
+def newton_to_1e8(u0: float):
+    """The first step as the model file sets it (Newton to 1e-8, at most 80 steps) at ``U0 = u0``."""
+    cfg = load_model("spiegelman-2016").nonlinear
+    assert (cfg.method, cfg.rtol, cfg.max_iterations, cfg.on_failure) == ("newton", 1e-8, 80, "stop")
+    return first_step(f"constants.U0={u0}")[1].nonlinear
+
+
+def _check_newton(nl, u0: float) -> None:
+    res = nl.residuals
+    assert nl.converged and res[-1] <= 1e-8
+    assert abs(len(res) - NEWTON[u0]) <= 4, len(res)
+    assert set(nl.methods) == {"newton"}  # no Picard fallback was needed
+    # Damped while the yielding region settles, full steps at the end: the last two are full Newton steps,
+    # and the last five reduce the residual more than eightfold (measured 12, 72 and 2900 times).
+    assert nl.step_lengths[-2:] == [1.0, 1.0]
+    assert res[-1] < res[-6] / 8
+
+
+def test_newton_reaches_1e_8_at_12_5_mm_per_year():
+    """Where 100 Picard solves end at 2e-5 (MEASURED), Newton reaches 1e-8 in 22 steps (measured)."""
+    _check_newton(newton_to_1e8(12.5), 12.5)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("u0", [2.5, 5.0])
+def test_newton_reaches_1e_8_at_the_other_velocities(u0):
+    """The Newton column of docs/plastic-benchmarks.md: 35 and 55 steps to 1e-8 (measured)."""
+    _check_newton(newton_to_1e8(u0), u0)
