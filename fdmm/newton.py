@@ -290,7 +290,7 @@ def newton(model, fields: GridFields, sol: StokesSolution) -> PicardResult:
             break
         picard_sol = model.solve_stokes(it.fields, it.system)  # factorises A(x_k): the preconditioner
         newton_phase = newton_phase or it.relative <= cfg.switch_rtol
-        step = None
+        step, tried = None, len(out.inner)
         if newton_phase:
             tol = forcing(cfg, out.residuals if out.methods and out.methods[-1] == "newton" else [], tol)
             step = _newton_step(model, fields, it, cfg, tol, out, picard_sol)
@@ -298,6 +298,7 @@ def newton(model, fields: GridFields, sol: StokesSolution) -> PicardResult:
             out.methods.append("picard")
             out.step_lengths.append(1.0)
             step = evaluate(model, fields, picard_sol)
+        out.gmres.append(int(sum(out.inner[tried:])))
         it = step
     out.converged = False
     message = failure_message(model.step + 1, out, cfg, "Newton")

@@ -70,6 +70,9 @@ class PicardResult:
         Newton: the accepted length of each step (1 for Picard steps).
     inner : list of int
         Newton: the GMRES iterations of every Newton step tried.
+    gmres : list of int
+        Newton: the GMRES iterations spent from each iterate (the step taken; 0 for a Picard step,
+        a Newton try whose line search failed counted with the Picard step that replaced it).
     """
 
     solution: StokesSolution
@@ -82,6 +85,7 @@ class PicardResult:
     methods: list = field(default_factory=list)
     step_lengths: list = field(default_factory=list)
     inner: list = field(default_factory=list)
+    gmres: list = field(default_factory=list)
 
     @property
     def iterations(self) -> int:
@@ -92,6 +96,26 @@ class PicardResult:
     def inner_iterations(self) -> int:
         """The GMRES iterations (Jacobian-vector products) of the step, 0 for Picard."""
         return int(sum(self.inner))
+
+    def history(self) -> list[dict]:
+        """One record per iterate ``x_1 .. x_k`` (the rows of a run's ``nonlinear.csv``).
+
+        Returns
+        -------
+        list of dict
+            ``iterate`` (1-based: the number of Stokes solves or Newton steps so far), ``method`` (how
+            the iterate was reached: ``"solve"`` for the step's first Stokes solve, then ``"picard"`` or
+            ``"newton"``), ``step_length`` (1 except for shortened Newton steps), ``gmres`` (the GMRES
+            iterations of that step), ``residual`` (relative) and ``absolute``.
+        """
+        out = []
+        for k, (rel, ab) in enumerate(zip(self.residuals, self.absolute or [None] * len(self.residuals))):
+            method = "solve" if k == 0 else (self.methods[k - 1] if k - 1 < len(self.methods) else "picard")
+            length = self.step_lengths[k - 1] if 0 < k <= len(self.step_lengths) else 1.0
+            gmres = self.gmres[k - 1] if 0 < k <= len(self.gmres) else 0
+            out.append({"iterate": k + 1, "method": method, "step_length": float(length), "gmres": int(gmres),
+                        "residual": float(rel), "absolute": None if ab is None else float(ab)})
+        return out
 
 
 def solution_vector(assembler: StokesAssembler, system, sol: StokesSolution) -> np.ndarray:

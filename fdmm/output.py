@@ -138,6 +138,16 @@ def append_csv_row(path: str | os.PathLike, row: Mapping[str, object], columns: 
     append_text(path, buf.getvalue())
 
 
+def append_csv_rows(path: str | os.PathLike, rows: Iterable[Mapping[str, object]], columns: list[str]) -> None:
+    """Append ``rows`` to a CSV written by :func:`write_csv` in a single ``write`` (as :func:`append_csv_row`)."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+    for row in rows:
+        w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+    if buf.getvalue():
+        append_text(path, buf.getvalue())
+
+
 def read_csv(path: str | os.PathLike) -> list[dict[str, str]]:
     """Read a CSV written by :func:`write_csv` (values as strings; comment lines, ``#``, skipped)."""
     with open(path, newline="", encoding="utf-8") as fh:

@@ -1,4 +1,4 @@
-"""The units of every output: ParaView grid and marker arrays, and the ``diagnostics.csv`` columns.
+"""The units of every output: ParaView grid and marker arrays, the ``diagnostics.csv`` and ``nonlinear.csv`` columns.
 
 Outputs are written in one unit system, the model's computational one: SI models in SI
 throughout (coordinates in m, time in s, velocity in m/s, pressure in Pa, ...; the
@@ -16,8 +16,8 @@ from typing import Iterable
 
 #: What a nondimensional model says instead of an SI unit.
 NONDIMENSIONAL = "nondimensional"
-#: Units that stay as they are in nondimensional models (counts, ratios; wall-clock seconds are named apart).
-_PURE = {"1"}
+#: Units that stay as they are in nondimensional models (counts, ratios, names; wall-clock seconds are named apart).
+_PURE = {"1", "name"}
 
 #: SI unit of each grid array of the ParaView ``.vti`` files (:data:`fdmm.fields.WRITABLE`).
 GRID_ARRAY_UNITS: dict[str, str] = {
@@ -40,6 +40,11 @@ DIAGNOSTIC_UNITS: dict[str, str] = {
     "heat_content_start": "J/m", "subgrid_max_change": "K", "steady_change": "1", "eta_cut_min": "1",
     "eta_cut_max": "1", "nonlinear_iterations": "1", "nonlinear_residual": "1", "nonlinear_unconverged": "1",
     "nonlinear_inner": "1",
+}
+#: SI unit of each ``nonlinear.csv`` column (one row per nonlinear iterate, :data:`fdmm.runner.NONLINEAR_COLUMNS`);
+#: ``absolute`` is the residual of the assembled rows, each a force per unit volume.
+NONLINEAR_UNITS: dict[str, str] = {
+    "step": "1", "iterate": "1", "method": "name", "step_length": "1", "gmres": "1", "residual": "1", "absolute": "Pa/m",
 }
 #: Coordinates of the ParaView files and the time stamps of the ``.pvd`` collections.
 COORDINATE_UNITS: dict[str, str] = {"coordinates": "m", "time": "s"}
@@ -69,7 +74,7 @@ def units_of(names: Iterable[str], table: dict[str, str], si: bool) -> dict[str,
     return {n: unit(table[n], si) for n in names if n in table}
 
 
-def units_line(columns: Iterable[str], si: bool) -> str:
+def units_line(columns: Iterable[str], si: bool, table: dict[str, str] | None = None) -> str:
     """The first line of ``diagnostics.csv``: ``# units: step [1], time [s], ...`` (no line end).
 
     Parameters
@@ -78,8 +83,11 @@ def units_line(columns: Iterable[str], si: bool) -> str:
         The CSV's columns, in order.
     si : bool
         Whether the model is in SI units.
+    table : dict, optional
+        The columns' SI units (default :data:`DIAGNOSTIC_UNITS`; ``nonlinear.csv``: :data:`NONLINEAR_UNITS`).
     """
-    units = units_of(columns, DIAGNOSTIC_UNITS, si)
+    columns = list(columns)
+    units = units_of(columns, DIAGNOSTIC_UNITS if table is None else table, si)
     return "# units: " + ", ".join(f"{c} [{units.get(c, '?')}]" for c in columns)
 
 
@@ -101,7 +109,8 @@ def markdown_table() -> str:
     """The units of every output as the Markdown table of docs/running.md (which a test keeps equal to it)."""
     lines = ["| output | name | SI models | nondimensional models |", "|---|---|---|---|"]
     for where, table in (("`.vti`, `.vtp`, `.pvd`", COORDINATE_UNITS), ("`fields_<step>.vti`", GRID_ARRAY_UNITS),
-                         ("`markers_<step>.vtp`", MARKER_ARRAY_UNITS), ("`diagnostics.csv`", DIAGNOSTIC_UNITS)):
+                         ("`markers_<step>.vtp`", MARKER_ARRAY_UNITS), ("`diagnostics.csv`", DIAGNOSTIC_UNITS),
+                         ("`nonlinear.csv`", NONLINEAR_UNITS)):
         for name, si_unit in table.items():
             lines.append(f"| {where} | `{name}` | {si_unit} | {unit(si_unit, False)} |")
     return "\n".join(lines) + "\n"

@@ -17,7 +17,7 @@ from pathlib import Path
 
 LOCK_NAME = ".fdmm.lock"
 #: The files a run writes into its folder (``fdmm.runner``), by name.
-OUTPUT_FILES = re.compile(r"^((fields|markers|snapshot|checkpoint)_\d+\.(vti|vtp|png|npz)|diagnostics\.csv|"
+OUTPUT_FILES = re.compile(r"^((fields|markers|snapshot|checkpoint)_\d+\.(vti|vtp|png|npz)|diagnostics\.csv|nonlinear\.csv|"
                           r"model\.toml|(fields|markers)\.pvd)$")
 
 

@@ -5,6 +5,9 @@ Output folder layout::
     OUT/model.toml                the effective model file (after --set overrides)
     OUT/diagnostics.csv           one row per step (fdmm.stepping.DIAGNOSTIC_COLUMNS; appended per step,
                                   rewritten atomically at each checkpoint); its first line gives the units
+    OUT/nonlinear.csv             models that iterate (creep laws, plasticity): one row per nonlinear
+                                  iterate of every step (NONLINEAR_COLUMNS: its method, step length,
+                                  GMRES iterations and residuals), written like diagnostics.csv
     OUT/fields.pvd, markers.pvd   ParaView collections (open these; times in model time units, s in SI)
     OUT/fields_<step>.vti         grid fields: nodes as point data, centres as cell data
     OUT/markers_<step>.vtp        markers with their fields
@@ -40,8 +43,9 @@ from fdmm.checkpoint import CheckpointError, checkpoint_name, load_checkpoint, s
 from fdmm.fields import written_arrays
 from fdmm.config import load_model
 from fdmm.io import write_text
-from fdmm.output_units import GRID_ARRAY_UNITS, MARKER_ARRAY_UNITS, metadata, units_line
-from fdmm.output import PVDCollection, append_csv_row, write_csv, write_grid_vti, write_markers_vtp
+from fdmm.output_units import GRID_ARRAY_UNITS, MARKER_ARRAY_UNITS, NONLINEAR_UNITS, metadata, units_line
+from fdmm.output import (PVDCollection, append_csv_row, append_csv_rows, read_csv, write_csv, write_grid_vti,
+                         write_markers_vtp)
 from fdmm.run_folder import claim
 from fdmm.steady import SteadyStateDetector
 from fdmm.stepping import DIAGNOSTIC_COLUMNS, Model, StepResult
@@ -66,8 +70,11 @@ class RunSummary:
     signal: int | None = None
 
 
+#: The columns of ``nonlinear.csv`` (:meth:`fdmm.nonlinear.PicardResult.history`, with the step).
+NONLINEAR_COLUMNS = ["step", "iterate", "method", "step_length", "gmres", "residual", "absolute"]
+
 #: Temporary files of the atomic writes (fdmm.io.atomic_path) of a run's outputs: ``.<name>.<8 chars><suffix>``.
-_TEMPORARY = re.compile(r"^\.((fields|markers|snapshot|checkpoint)_\d+\.\w+|diagnostics\.csv|model\.toml|"
+_TEMPORARY = re.compile(r"^\.((fields|markers|snapshot|checkpoint)_\d+\.\w+|diagnostics\.csv|nonlinear\.csv|model\.toml|"
                         r"(fields|markers)\.pvd)\.[a-z0-9_]{8}(\.\w+)?$")
 
 
@@ -157,6 +164,8 @@ class Runner:
         The folder's outputs are this run's own (a restart into its folder).
     overwrite : bool
         Remove another run's outputs from the folder instead of refusing it.
+    nonlinear_rows : list, optional
+        ``nonlinear.csv`` rows of the earlier part of a restarted run (rows after the model's step are dropped).
 
     Raises
     ------
@@ -165,11 +174,14 @@ class Runner:
     """
 
     def __init__(self, model: Model, out, rows: list | None = None, collections: dict | None = None, *,
-                 continuing: bool = False, overwrite: bool = False):
+                 continuing: bool = False, overwrite: bool = False, nonlinear_rows: list | None = None):
         self.model = model
         self.out = Path(out)
         self._lock = claim(self.out, continuing=continuing, overwrite=overwrite)
         self.rows = list(rows or [])
+        #: The rows of ``nonlinear.csv`` so far (models that iterate; a restart: those up to its checkpoint).
+        self.nonlinear_rows = [r for r in (nonlinear_rows or []) if int(r["step"]) <= model.step]
+        self._history: list = []  # the rows of the step just taken, for nonlinear.csv
         # One unit system in every output: the model's own (SI: coordinates in m, time stamps in s).
         self.si = model.config.units.si
         self.pvd = {name: PVDCollection(self.out / f"{name}.pvd") for name in ("fields", "markers")}
@@ -226,8 +238,10 @@ class Runner:
         if state.collection_time_scale is None:  # an older checkpoint: time stamps in the display unit
             scale = saved.units.time_scale if saved.units.si else 1.0
             collections = {k: [(t * scale, f) for t, f in v] for k, v in collections.items()}
+        earlier = Path(path).parent / "nonlinear.csv"  # not in the checkpoint: read from the run's own folder
+        nonlinear_rows = read_csv(earlier) if history and model.iterates and earlier.is_file() else None
         runner = cls(model, out, state.rows if history else None, collections if history else None,
-                     continuing=own, overwrite=overwrite)
+                     continuing=own, overwrite=overwrite, nonlinear_rows=nonlinear_rows)
         if regrid:
             runner.regrid_report = report
             # the steady-state test starts afresh on the new grid (earlier rows are another resolution)
@@ -263,6 +277,9 @@ class Runner:
 
     def _write_diagnostics(self) -> None:
         write_csv(self.out / "diagnostics.csv", self.rows, DIAGNOSTIC_COLUMNS, units_line(DIAGNOSTIC_COLUMNS, self.si))
+        if self.model.iterates:
+            write_csv(self.out / "nonlinear.csv", self.nonlinear_rows, NONLINEAR_COLUMNS,
+                      units_line(NONLINEAR_COLUMNS, self.si, NONLINEAR_UNITS))
 
     def checkpoint(self) -> Path:
         """Write ``checkpoint_<step>.npz`` now (and ``diagnostics.csv`` in full, atomically)."""
@@ -296,6 +313,8 @@ class Runner:
         pending = self._unrecorded  # the row of a step whose field write failed
         if pending is not None and pending.get("step") == m.step and (not rows or rows[-1].get("step") != m.step):
             rows.append(pending)
+            if m.iterates and self._history and self._history[0]["step"] == m.step:
+                self.nonlinear_rows.extend(self._history)
         if rows and rows[-1].get("step") != m.step:
             return None
         try:
@@ -363,6 +382,9 @@ class Runner:
                     row["steady_change"] = self.steady.change
                 self.rows.append(row)
                 append_csv_row(self.out / "diagnostics.csv", row, DIAGNOSTIC_COLUMNS)
+                if self.model.iterates:
+                    self.nonlinear_rows.extend(self._history)
+                    append_csv_rows(self.out / "nonlinear.csv", self._history, NONLINEAR_COLUMNS)
                 if ocfg.checkpoint_every and m.step % ocfg.checkpoint_every == 0:
                     self.checkpoint()
                 if bar is not None:
@@ -416,6 +438,8 @@ class Runner:
             self._write_markers()
         t_out = time.perf_counter() - c
         result = m.advance(end_time)
+        if m.iterates and result.nonlinear is not None:
+            self._history = [{"step": m.step, **h} for h in result.nonlinear.history()]
         c = time.perf_counter()
         if write_now:
             try:

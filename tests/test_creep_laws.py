@@ -188,3 +188,27 @@ def test_a_power_law_run_restarts_bit_for_bit(small_config, tmp_path):
     second = Runner.from_checkpoint(first.last_checkpoint).run(steps=2, quiet=True)
     keep = [k for k in one.rows[-1] if not k.startswith("t_")]
     assert [[r[k] for k in keep] for r in one.rows] == [[r[k] for k in keep] for r in second.rows]
+    # nonlinear.csv: one row per iterate of every step, its history the step's; a restart continues it
+    # from its checkpoint's step, so the two runs' files are the same text.
+    from fdmm.output import read_csv
+
+    text = (tmp_path / "one" / "nonlinear.csv").read_text()
+    assert text == (tmp_path / "two" / "nonlinear.csv").read_text()
+    assert text.startswith("# units: step [1], iterate [1], method [name], step_length [1], gmres [1], residual [1], "
+                           "absolute [Pa/m]\n")
+    rows = read_csv(tmp_path / "one" / "nonlinear.csv")
+    for r in one.rows:
+        mine = [x for x in rows if int(x["step"]) == r["step"]]
+        assert [int(x["iterate"]) for x in mine] == list(range(1, r["nonlinear_iterations"] + 1))
+        assert [x["method"] for x in mine] == ["solve"] + ["picard"] * (r["nonlinear_iterations"] - 1)
+        assert float(mine[-1]["residual"]) == r["nonlinear_residual"]
+        assert all(float(a["residual"]) > float(b["residual"]) for a, b in zip(mine, mine[1:]))
+
+
+def test_a_linear_run_writes_no_nonlinear_csv(small_config, tmp_path):
+    """Models whose step is one solve have no iterations to list."""
+    from fdmm.runner import Runner
+
+    cfg = small_config("falling-block", ["output.png=false", "output.paraview=false"], nodes=13)
+    Runner(Model(cfg), tmp_path / "out").run(steps=1, quiet=True)
+    assert (tmp_path / "out" / "diagnostics.csv").is_file() and not (tmp_path / "out" / "nonlinear.csv").exists()

@@ -167,6 +167,13 @@ def test_the_line_search_carries_newton_on_a_weak_plastic_layer():
     assert min(n.step_lengths) < 0.5 and n.step_lengths[-1] == 1.0  # backtracked far out, full steps at the end
     assert float(np.mean(n.evaluation.yielding)) > 0.8
     assert n.iterations * 4 <= p.iterations, (n.residuals, p.residuals)
+    # The per-iterate history (the rows of a run's nonlinear.csv) is the result's.
+    h = n.history()
+    assert [r["iterate"] for r in h] == list(range(1, n.iterations + 1))
+    assert [r["method"] for r in h] == ["solve", *n.methods]
+    assert [r["step_length"] for r in h[1:]] == n.step_lengths and h[0]["step_length"] == 1.0
+    assert sum(r["gmres"] for r in h) == n.inner_iterations and all(r["gmres"] > 0 for r in h[1:])
+    assert [r["residual"] for r in h] == n.residuals and [r["absolute"] for r in h] == n.absolute
 
 
 def test_a_visco_elasto_plastic_model_takes_newton_to_picards_stresses():
