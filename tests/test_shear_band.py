@@ -17,9 +17,10 @@ row's median, on the rows between 3 and 7 km, times ``sin(angle)`` (perpendicula
 averaged over the rows. ``test_measurement_recovers_a_known_band`` checks both on a synthetic
 field.
 
-The default tests run the coarse built-in model (101 x 31 nodes, 400 m cells); the slow test
-runs 101 x 31, 201 x 61 and 401 x 121 nodes and checks that the angle and the width converge
-with resolution (the regularisation ``eta_vp = 1e20 Pa s`` sets a width of its own).
+The default tests run the coarse built-in model (101 x 31 nodes, 400 m cells); the slow tests
+run 101 x 31, 201 x 61 and 401 x 121 nodes: with ``eta_vp = 2e21 Pa s`` the angle and the width
+converge with resolution (the regularisation sets the width); with the shipped ``1e20 Pa s``
+(ASPECT's) the band narrows and its angle falls with every refinement (the grid sets it).
 """
 
 from __future__ import annotations
@@ -139,22 +140,47 @@ def test_coarse_picard_iterations(coarse):
     assert max(plateau) < 1.5 * min(plateau) and 5e-4 < min(plateau) < 1e-3
 
 
-# The slow study, as measured (docs/plastic-benchmarks.md): 101 x 31 to the model's rtol = 1e-4 (95
-# solves); 201 x 61 150 solves (7.2e-5); 401 x 121 100 solves, still on Picard's plateau (3.3e-4:
-# the solve that converges there needs more than this machine gave it, about 25 minutes).
-STUDY = (((101, 31), ()), ((201, 61), ("nonlinear.rtol=1e-5", "nonlinear.max_iterations=150")),
-         ((401, 121), ("nonlinear.rtol=1e-5", "nonlinear.max_iterations=100")))
+def test_newton_finds_the_bands_of_a_resolving_regularisation():
+    """``eta_vp = 2e21 Pa s`` at 101 x 31: Newton to 1e-6 in 10 steps (measured; 8.6e-7), at the bands that 200
+    Picard solves find (measured 42.15 degrees and 2.48 km at a residual of 3.5e-6)."""
+    _, step, geo = run_shear_band(101, 31, RESOLVED[0], "nonlinear.method=newton", "nonlinear.rtol=1e-6",
+                                  "nonlinear.max_iterations=30")
+    nl = step.nonlinear
+    assert nl.converged and nl.iterations <= 14, nl.residuals
+    angle, width = geo["left"]
+    assert angle == pytest.approx(42.15, abs=0.05) and width == pytest.approx(2480, rel=0.01)
+
+
+# The slow studies, as measured (docs/plastic-benchmarks.md). With a regularisation the grids resolve
+# (2e21 Pa s), iterated far (at most 200 Picard solves to rtol = 1e-6: residuals 3.5e-6, 1.0e-5, 5.2e-5):
+# 42.15, 41.34, 42.73 degrees, 2.48, 2.28, 2.40 km. With the shipped 1e20 Pa s the band follows the grid:
+# 41.83, 40.42, 38.91 degrees, 2.14, 1.54, 1.32 km (95 solves to 1e-4; 150 to 7.2e-5; 220, stalled at 1.3e-4).
+RESOLUTIONS = ((101, 31), (201, 61), (401, 121))
+RESOLVED = ("materials.rock.plasticity.regularisation=2e21", "nonlinear.rtol=1e-6", "nonlinear.max_iterations=200")
+SHIPPED = (("nonlinear.rtol=1e-4", "nonlinear.max_iterations=150"), ("nonlinear.rtol=1e-5", "nonlinear.max_iterations=150"),
+           ("nonlinear.rtol=1e-5", "nonlinear.max_iterations=220"))
 
 
 @pytest.mark.slow
 def test_angle_and_width_converge_with_resolution():
-    """Measured: 41.83, 40.42, 40.06 degrees; widths 2.14, 1.54, 1.49 km (5.4, 7.7, 14.9 cells); 40 minutes."""
-    geo = [run_shear_band(nx, ny, *extra)[2]["left"] for (nx, ny), extra in STUDY]
+    """With ``eta_vp = 2e21 Pa s`` the band spans 6 to 24 cells: the angle stays within 1.4 degrees of 42 and
+    the width within 8 % of 2.4 km from 400 m to 100 m cells, without a trend (measured; about 2.5 minutes)."""
+    geo = [run_shear_band(nx, ny, *RESOLVED)[2]["left"] for nx, ny in RESOLUTIONS]
+    angles, widths = [a for a, _ in geo], [w for _, w in geo]
+    assert all(ARTHUR + 2.0 < a < ROSCOE - 1.0 for a in angles), angles
+    assert max(angles) - min(angles) < 2.0, angles
+    assert max(widths) < 1.12 * min(widths), widths
+    assert widths[-1] > 15 * 40e3 / (RESOLUTIONS[-1][0] - 1)  # resolved: many cells across the band
+
+
+@pytest.mark.slow
+def test_a_weak_regularisation_leaves_the_band_to_the_grid():
+    """The shipped ``eta_vp = 1e20 Pa s``: each halving of the cells narrows the band and lowers the angle
+    (measured 2.14, 1.54, 1.32 km; 41.83, 40.42, 38.91 degrees; about 6 minutes)."""
+    geo = [run_shear_band(nx, ny, *extra)[2]["left"] for (nx, ny), extra in zip(RESOLUTIONS, SHIPPED)]
     (a1, w1), (a2, w2), (a3, w3) = geo
-    assert all(ARTHUR < a < ROSCOE for a, _ in geo)
-    assert abs(a3 - a2) < 0.5 and abs(a3 - a2) < abs(a2 - a1)  # the angle settles
-    assert w1 > w2 > w3 and (w2 - w3) < 0.7 * (w1 - w2)     # the width converges (not halving with the cells)
-    assert w3 > 10 * 40e3 / (STUDY[-1][0][0] - 1)           # resolved: set by the regularisation, not the grid
+    assert w1 > 1.2 * w2 and w2 > 1.1 * w3, geo
+    assert a1 > a2 + 1.0 and a2 > a3 + 1.0, geo
 
 
 @pytest.mark.slow
