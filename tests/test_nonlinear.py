@@ -139,16 +139,18 @@ def test_the_power_law_profile_converges_with_resolution(runs):
 
 
 @pytest.mark.slow
-def test_the_power_law_order_rises_towards_two():
-    """On finer grids the observed order rises: measured 1.68 (41 -> 81 nodes) and 1.82 (81 -> 161), RMS
-    errors 1.08e-5, 3.38e-6, 9.58e-7 (rtol 1e-10, 29 solves each; 161 nodes took 174 s on 2 shared cores):
-    the coarse grids' 1.5 is pre-asymptotic, the wall rows' share of the error falling with the cell size."""
+def test_the_power_law_converges_at_second_order():
+    """On finer grids the observed order rises to two: measured 1.82 (81 -> 161 nodes), 1.90 (161 -> 321) and
+    1.95 (321 -> 641), RMS errors 3.38e-6, 9.58e-7, 2.57e-7, 6.62e-8 (Newton to rtol 1e-10, 5 steps each, the
+    solver's default backend; 641 nodes took 151 s on 2 cores with PARDISO): the coarse grids' 1.5 is
+    pre-asymptotic, the wall rows' share of the error falling with the cell size."""
     errors = []
-    for n in (41, 81, 161):
-        model = Model(load_model(tomllib.loads(channel(n, "rtol = 1e-10\nmax_iterations = 80"))))
+    for n in (81, 161, 321, 641):
+        text = channel(n, "rtol = 1e-10\nmax_iterations = 40\nmethod = 'newton'")
+        model = Model(load_model(tomllib.loads(text.replace('backend = "superlu"', 'backend = "auto"'))))
         errors.append(rms_error(model, model.advance().solution.vx))
     orders = [np.log2(a / b) for a, b in zip(errors, errors[1:])]
-    assert orders[1] > orders[0] > 1.6 and orders[1] > 1.75, orders
+    assert orders[0] < orders[1] < orders[2] and orders[2] > 1.9, orders
 
 
 def test_one_iteration_and_a_tight_rtol_stops_the_step_with_the_history_and_the_keys():
