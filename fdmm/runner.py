@@ -438,8 +438,9 @@ class Runner:
             self._write_markers()
         t_out = time.perf_counter() - c
         result = m.advance(end_time)
-        if m.iterates and result.nonlinear is not None:
-            self._history = [{"step": m.step, **h} for h in result.nonlinear.history()]
+        # This step's rows only: a step without iterations must not repeat the last one's.
+        self._history = [{"step": m.step, **h} for h in result.nonlinear.history()] \
+            if m.iterates and result.nonlinear is not None else []
         c = time.perf_counter()
         if write_now:
             try:

@@ -19,7 +19,8 @@ from fdmm.newton import StepResidual, evaluate, fgmres, jacobian_vector, line_se
 from fdmm.nonlinear import NonlinearConvergenceError, NonlinearConvergenceWarning
 from fdmm.stepping import Model
 
-from test_nonlinear import channel
+from model_texts import nondimensional_box
+from test_nonlinear import channel, count_factorisations
 
 #: The channel's tight tolerance: Newton's round-off floor there is about 5e-15 (measured at 41 nodes).
 TIGHT = 1e-10
@@ -38,19 +39,7 @@ def plastic(method: str, nodes: int = 21, extra: str = "", cohesion: float = 2.2
     return f"""
 [model]
 background = "layer"
-[domain]
-x0 = -0.5
-x1 = 0.5
-y0 = -0.5
-y1 = 0.5
-nx = {nodes}
-ny = {nodes}
-[units]
-system = "nondimensional"
-[physics]
-gravity = [0.0, 0.0]
-energy = false
-[materials.layer]
+""" + nondimensional_box(nodes, -0.5, 0.5) + f"""[materials.layer]
 density = 1.0
 viscosity = 1.0
 plasticity = {{cohesion = {cohesion}}}
@@ -209,15 +198,7 @@ def test_without_line_search_newton_diverges_on_the_weak_plastic_layer():
 
 def test_the_linear_solver_keeps_its_analysis_across_newton_steps():
     model = Model(load_model(tomllib.loads(channel(11, "rtol = 1e-10\nmethod = 'newton'"))))
-    calls = {"factorize": 0, "refactorize": 0}
-    for name in calls:
-        original = getattr(model.stokes.linear, name)
-
-        def counted(A, _original=original, _name=name):
-            calls[_name] += 1
-            return _original(A)
-
-        setattr(model.stokes.linear, name, counted)
+    calls = count_factorisations(model)
     result = model.advance()
     assert result.nonlinear.iterations > 2
     assert calls == {"factorize": 1, "refactorize": result.nonlinear.iterations - 1}

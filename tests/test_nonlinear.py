@@ -29,6 +29,8 @@ from fdmm.config import load_model
 from fdmm.nonlinear import NonlinearConvergenceError, NonlinearConvergenceWarning, nonlinear_residual
 from fdmm.stepping import DIAGNOSTIC_COLUMNS, Model
 
+from model_texts import nondimensional_box
+
 A, G, TAU_B = 1.0, 1.0, 2.0
 TOP = A / (2 * G) * (TAU_B ** 4 - (TAU_B - G) ** 4)
 
@@ -41,19 +43,7 @@ def exact_vx(y):
 def channel(nodes: int, nonlinear: str = "rtol = 1e-8\nmax_iterations = 60") -> str:
     """The channel model file on ``nodes`` x ``nodes`` nodes, with the ``[nonlinear]`` table ``nonlinear``."""
     profile = f"{A} / (2 * {G}) * ({TAU_B}**4 - ({TAU_B} - {G} * y)**4)"
-    return f"""
-[domain]
-x0 = 0.0
-x1 = 1.0
-y0 = 0.0
-y1 = 1.0
-nx = {nodes}
-ny = {nodes}
-[units]
-system = "nondimensional"
-[physics]
-gravity = [0.0, 0.0]
-energy = false
+    return nondimensional_box(nodes) + f"""
 [materials.fluid]
 density = 1.0
 viscosity = {{law = "dislocation_creep", n = 3.0, E = 0.0, A = {A}, e_ref = 1.0}}
@@ -229,9 +219,8 @@ def test_defaults():
     assert result.nonlinear.converged and result.nonlinear.residuals[-1] <= 1e-6
 
 
-def test_the_iterations_refactorise_on_the_first_analysis():
-    """The pattern is unchanged between iterations: one full factorisation, then refactorisations only."""
-    model = channel_model(11, "rtol = 1e-6")
+def count_factorisations(model: Model) -> dict:
+    """Counts of the linear solver's ``factorize`` and ``refactorize`` calls from now on (updated in place)."""
     calls = {"factorize": 0, "refactorize": 0}
     for name in calls:
         original = getattr(model.stokes.linear, name)
@@ -241,6 +230,13 @@ def test_the_iterations_refactorise_on_the_first_analysis():
             return _original(A)
 
         setattr(model.stokes.linear, name, counted)
+    return calls
+
+
+def test_the_iterations_refactorise_on_the_first_analysis():
+    """The pattern is unchanged between iterations: one full factorisation, then refactorisations only."""
+    model = channel_model(11, "rtol = 1e-6")
+    calls = count_factorisations(model)
     result = model.advance()
     assert result.nonlinear.iterations > 2
     assert calls == {"factorize": 1, "refactorize": result.nonlinear.iterations - 1}

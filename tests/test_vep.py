@@ -27,32 +27,26 @@ from fdmm.grid import Grid
 from fdmm.plasticity import PhasePlasticity, return_map
 from fdmm.stepping import Model
 
+from model_texts import nondimensional_box
 
-def pure_shear(dt: float, extra: str = "", steps: int = 10, nodes: int = 11, rate: float = 1.0) -> str:
-    """The model file of the module notes, with ``extra`` lines in the material table."""
-    return f"""
-[domain]
-x0 = -0.5
-x1 = 0.5
-y0 = -0.5
-y1 = 0.5
-nx = {nodes}
-ny = {nodes}
-[units]
-system = "nondimensional"
-[physics]
-gravity = [0.0, 0.0]
-energy = false
-[materials.rock]
+
+def pure_shear(dt: float, extra: str = "", steps: int = 10, nodes: int = 11, rate: float = 1.0,
+               sides: dict | None = None) -> str:
+    """The model file of the module notes, with ``extra`` lines in the material table (``sides``: the
+    velocity of each side, ``{"left": "{kind = ...}", ...}``, instead of the pure shear at ``rate``)."""
+    sides = sides or {
+        "left": f'{{kind = "velocity", vx = {-0.5 * rate}, vy = "{-rate} * y"}}',
+        "right": f'{{kind = "velocity", vx = {0.5 * rate}, vy = "{-rate} * y"}}',
+        "bottom": f'{{kind = "velocity", vx = "{rate} * x", vy = {0.5 * rate}}}',
+        "top": f'{{kind = "velocity", vx = "{rate} * x", vy = {-0.5 * rate}}}'}
+    boundary = "\n".join(f"{side} = {sides[side]}" for side in ("left", "right", "bottom", "top"))
+    return nondimensional_box(nodes, -0.5, 0.5) + f"""[materials.rock]
 density = 1.0
 viscosity = 1.0
 shear_modulus = 1.0
 {extra}
 [boundary.velocity]
-left = {{kind = "velocity", vx = {-0.5 * rate}, vy = "{-rate} * y"}}
-right = {{kind = "velocity", vx = {0.5 * rate}, vy = "{-rate} * y"}}
-bottom = {{kind = "velocity", vx = "{rate} * x", vy = {0.5 * rate}}}
-top = {{kind = "velocity", vx = "{rate} * x", vy = {-0.5 * rate}}}
+{boundary}
 [markers]
 per_cell = 4
 [solver]
@@ -247,23 +241,8 @@ def rigid_rotation(omega: float, dt: float, steps: int) -> str:
     """A unit square in rigid rotation ``vx = -omega y``, ``vy = omega x`` (prescribed on every side), stiff
     (``eta = 1e12``, ``G = 1``: the Maxwell decay ``exp(-G t / eta)`` is below 1e-11 over the run)."""
     vel = f'{{kind = "velocity", vx = "{-omega} * y", vy = "{omega} * x"}}'
-    return pure_shear(dt, steps=steps).replace("viscosity = 1.0", "viscosity = 1e12").split("[boundary.velocity]")[0] + f"""
-[boundary.velocity]
-left = {vel}
-right = {vel}
-bottom = {vel}
-top = {vel}
-[markers]
-per_cell = 4
-[solver]
-backend = "superlu"
-[elasticity]
-time_step = {dt}
-[time]
-steps = {steps}
-max_dt = {dt}
-courant = 1.0
-"""
+    sides = dict.fromkeys(("left", "right", "bottom", "top"), vel)
+    return pure_shear(dt, steps=steps, sides=sides).replace("viscosity = 1.0", "viscosity = 1e12")
 
 
 def test_a_rigidly_rotating_stress_turns_with_the_material():
