@@ -405,7 +405,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``fdmm`` console script."""
+    """Entry point of the ``fdmm`` console script.
+
+    Under ``mpiexec -n N`` rank 0 runs the command and the other ranks serve its distributed
+    solves (:func:`fdmm.parallel.run`).
+    """
+    from fdmm import parallel
+
+    return parallel.run(lambda: _main(argv))
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

@@ -201,7 +201,7 @@ class EnergySolver:
             raise EnergyInputError(f"unknown face mean {face_mean!r}; allowed: {', '.join(FACE_MEANS)}")
         self.face_mean = face_mean
         self.residual_tol = float(residual_tol)
-        self.linear = linalg.make_solver(backend, symmetric=True)
+        self.linear = linalg.make_solver(backend, symmetric=True, role="energy")
         self._pattern = _FivePoint(grid)
         self._factored: np.ndarray | None = None
         self.info: dict = {}

@@ -366,17 +366,20 @@ class StokesSolver:
         Largest estimated relative error of the velocities (``max|dv| / max|v|``, from the
         last refinement correction) a solve may leave; a solve that misses it raises
         :class:`StokesSolveError` with the viscosity contrast and the remedies.
+    solver_options : dict, optional
+        Options of the ``petsc`` backends (PETSc option names without the ``stokes_`` prefix).
     """
 
     def __init__(self, grid: Grid, bcs: VelocityBCs | None = None, pressure="mean", backend: str = "auto",
-                 residual_tol: float = 1e-10, tolerance: float = 1e-5):
+                 residual_tol: float = 1e-10, tolerance: float = 1e-5, solver_options: dict | None = None):
         self.assembler = StokesAssembler(grid, bcs, pressure)
         self.grid = grid
         self.residual_tol = float(residual_tol)
         if not (np.isfinite(tolerance) and tolerance > 0):
             raise StokesInputError(f"tolerance must be a finite number > 0, got {tolerance!r}")
         self.tolerance = float(tolerance)
-        self.linear = linalg.make_solver(backend, symmetric=True)
+        self.linear = linalg.make_solver(backend, symmetric=True, role="stokes",
+                                         **({"options": solver_options} if solver_options else {}))
         #: Whether the backend was chosen automatically (``"auto"`` without ``FDMM_SOLVER``): only then
         #: may a failed factorisation fall back to SuperLU (:meth:`_fall_back`).
         self.automatic = str(backend).strip().lower() == "auto" and \
@@ -435,6 +438,8 @@ class StokesSolver:
         t1 = time.perf_counter()
         A, b = system.matrix, system.rhs
         As, sc = system.equilibrated()
+        if getattr(self.linear, "uses_structure", False):  # the iterative backend's fieldsplit and multigrid
+            self.linear.set_structure(system.velocity_mask, system.rigid_body_modes() / sc)
         # The backend's accuracy warning judges the equilibrated system; what decides here is the
         # estimate of the velocities' error on the system itself (fdmm.stokes_accuracy).
         with warnings.catch_warnings():
@@ -463,7 +468,8 @@ class StokesSolver:
         info = {"backend": self.linear.name, "kcont": system.kcont, "unknowns": int(A.shape[0]),
                 "backward_error": getattr(self.linear, "info", {}).get("backward_error"),
                 "nnz": int(A.nnz), "refinements": refinements, "error_estimate": estimate,
-                "flux_imbalance": system.flux_imbalance, "inflow": system.inflow}
+                "flux_imbalance": system.flux_imbalance, "inflow": system.inflow,
+                "iterations": getattr(self.linear, "info", {}).get("iterations")}
         return StokesSolution(self.grid, vx, vy, p, residual, timings, info)
 
     def _backend_solve(self, As: sp.csr_matrix, b: np.ndarray, eta_s, eta_n) -> np.ndarray:

@@ -231,6 +231,22 @@ class StokesSystem:
             mask[ids[ids >= 0]] = True
         return mask
 
+    def rigid_body_modes(self) -> np.ndarray:
+        """The two translations and the rotation about the box centre, as unknown vectors (pressures 0).
+
+        The near-null space of the velocity block that algebraic multigrid needs (``petsc-iterative``);
+        shape ``(3, n)``.
+        """
+        g = self.grid
+        xc, yc = 0.5 * (g.xv[0] + g.xv[-1]), 0.5 * (g.yv[0] + g.yv[-1])
+        modes = np.zeros((3, self.matrix.shape[0]))
+        for location, ids, axis in (("vx", self.numbering.vx, 0), ("vy", self.numbering.vy, 1)):
+            X, Y = g.coords(location)
+            k = ids >= 0
+            modes[axis, ids[k]] = 1.0
+            modes[2, ids[k]] = (-(Y - yc) if axis == 0 else (X - xc))[k]
+        return modes
+
     def equilibrated(self) -> tuple[sp.csr_matrix, np.ndarray]:
         """Symmetric diagonal scaling ``S A S`` that the direct solver factorises.
 

@@ -13,6 +13,7 @@ import pytest
 from fdmm import linalg
 from fdmm.linalg import SolverError, SolverFallbackWarning, available_backends, make_solver, solve
 from fdmm.linalg.pardiso import PardisoSolver
+from fdmm.linalg.petsc import PetscSolver
 from fdmm.linalg.superlu import SuperLUSolver
 from fdmm.linalg.umfpack import UmfpackSolver
 from linalg_matrices import BACKENDS, HAS_PARDISO, rel_err, saddle_point
@@ -44,7 +45,8 @@ def test_test_matrix_is_a_symmetric_nonsingular_saddle_point(system):
 def test_available_backends_ordered_and_superlu_always():
     assert "superlu" in BACKENDS
     assert BACKENDS == [b for b in linalg.PREFERENCE if b in BACKENDS]
-    assert linalg.PREFERENCE == ("pardiso", "umfpack", "superlu")
+    assert linalg.PREFERENCE == ("pardiso", "petsc", "umfpack", "superlu")
+    assert set(linalg.NAMES) == {*linalg.PREFERENCE, "petsc-iterative"}
 
 
 def test_make_solver_unknown_name_lists_valid_names():
@@ -52,7 +54,7 @@ def test_make_solver_unknown_name_lists_valid_names():
         make_solver("mumps")
     msg = str(exc.value)
     assert "mumps" in msg
-    for name in ("auto", "pardiso", "umfpack", "superlu"):
+    for name in ("auto", "pardiso", "petsc", "petsc-iterative", "umfpack", "superlu"):
         assert repr(name) in msg
 
 
@@ -73,6 +75,7 @@ def test_auto_falls_back_to_superlu_with_warning(monkeypatch, system):
     monkeypatch.delenv(linalg.ENV_VAR, raising=False)
     monkeypatch.setattr(PardisoSolver, "probe", staticmethod(lambda: "hidden by the test"))
     monkeypatch.setattr(UmfpackSolver, "probe", staticmethod(lambda: "not installed"))
+    monkeypatch.setattr(PetscSolver, "probe", staticmethod(lambda: "not installed"))
     assert available_backends() == ["superlu"]
     with pytest.warns(SolverFallbackWarning, match="superlu") as rec:
         s = make_solver()

@@ -50,9 +50,9 @@ def _layouts() -> tuple[str, ...]:
 
 
 def _backends() -> tuple[str, ...]:
-    from fdmm.linalg import PREFERENCE  # the backend names live with the backends
+    from fdmm.linalg import NAMES  # the backend names live with the backends
 
-    return ("auto", *PREFERENCE)
+    return ("auto", *NAMES)
 
 
 class ModelInfo(Section):

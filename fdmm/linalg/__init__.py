@@ -10,6 +10,12 @@ One small interface, :class:`DirectSolver`, with interchangeable backends:
   ``scikits.umfpack`` is importable.
 * ``superlu`` (:mod:`fdmm.linalg.superlu`): SuperLU through
   :func:`scipy.sparse.linalg.splu`, always there; serial, no symbolic reuse.
+* ``petsc`` (:mod:`fdmm.linalg.petsc`): PETSc's MUMPS (or SuperLU_dist), serial or
+  distributed over the ranks of ``mpiexec -n N fdmm ...`` (``pip install 'fdmm[mpi]'``);
+  reuses the symbolic analysis.
+* ``petsc-iterative``: PETSc FGMRES with a Schur complement fieldsplit and algebraic
+  multigrid on the velocities, for grids too large to factorise (docs/scaling.md). Never
+  chosen by ``"auto"``.
 
 The interface (:class:`DirectSolver` and the shared checks) is in
 :mod:`fdmm.linalg.base`, the registry and the factory here.
@@ -49,7 +55,9 @@ from fdmm.linalg.base import (
     _check_rhs,
     _residual,
 )
+from fdmm import parallel
 from fdmm.linalg.pardiso import PardisoSolver
+from fdmm.linalg.petsc import PetscIterativeSolver, PetscSolver
 from fdmm.linalg.superlu import SuperLUSolver
 from fdmm.linalg.umfpack import UmfpackSolver
 
@@ -59,6 +67,7 @@ __all__ = [
     "SolverAccuracyWarning",
     "DirectSolver",
     "PREFERENCE",
+    "NAMES",
     "ENV_VAR",
     "available_backends",
     "make_solver",
@@ -68,8 +77,11 @@ __all__ = [
 logger = logging.getLogger(__name__)
 logger.addHandler(logging.NullHandler())  # a library: the application configures logging
 
-#: Backend names in the order ``"auto"`` tries them (fastest first).
-PREFERENCE: tuple[str, ...] = ("pardiso", "umfpack", "superlu")
+#: Backend names in the order ``"auto"`` tries them (fastest first) in a serial run. Under MPI
+#: (:func:`fdmm.parallel.size` > 1) ``"auto"`` takes ``"petsc"``, the only backend that uses the ranks.
+PREFERENCE: tuple[str, ...] = ("pardiso", "petsc", "umfpack", "superlu")
+#: Every backend name, including those ``"auto"`` never picks.
+NAMES: tuple[str, ...] = (*PREFERENCE, "petsc-iterative")
 
 #: Environment variable that selects the backend used for ``name="auto"``.
 ENV_VAR = "FDMM_SOLVER"
@@ -79,6 +91,8 @@ _BACKENDS: dict[str, type[DirectSolver]] = {
     "pardiso": PardisoSolver,
     "umfpack": UmfpackSolver,
     "superlu": SuperLUSolver,
+    "petsc": PetscSolver,
+    "petsc-iterative": PetscIterativeSolver,
 }
 
 
@@ -94,7 +108,7 @@ def available_backends() -> list[str]:
 
 
 def _valid_names() -> str:
-    return ", ".join(repr(n) for n in ("auto", *PREFERENCE))
+    return ", ".join(repr(n) for n in ("auto", *NAMES))
 
 
 def make_solver(name: str = "auto", symmetric: bool = False, **options: Any) -> DirectSolver:
@@ -149,7 +163,10 @@ def make_solver(name: str = "auto", symmetric: bool = False, **options: Any) -> 
         return cls(symmetric, **options)
 
     skipped: list[str] = []
-    for cand in PREFERENCE:
+    order = PREFERENCE
+    if parallel.size() > 1:  # only PETSc uses the other ranks
+        order = ("petsc", *(n for n in PREFERENCE if n != "petsc"))
+    for cand in order:
         reason = _BACKENDS[cand].probe()
         if reason is None:
             if skipped:

@@ -227,6 +227,9 @@ class DirectSolver:
     refine_tol : float, default 1e-12
         Backward error below which no refinement is done (when the residual is
         within ``max_residual``).
+    role : str, default ""
+        What the system is (``"stokes"``, ``"energy"``), for messages and, in the
+        ``petsc`` backends, the prefix of the PETSc options that apply to it.
 
     Attributes
     ----------
@@ -254,6 +257,10 @@ class DirectSolver:
 
     name: ClassVar[str] = "base"
     description: ClassVar[str] = "abstract base class"
+    #: Backward error above which a passing solve still warns (SolverAccuracyWarning).
+    accuracy_warning: ClassVar[float] = 1e-10
+    #: Whether the backend uses the saddle point's structure (:meth:`set_structure`).
+    uses_structure: ClassVar[bool] = False
 
     def __init__(
         self,
@@ -264,6 +271,7 @@ class DirectSolver:
         max_backward_error: float = 1e-13,
         refine: int = 5,
         refine_tol: float = 1e-12,
+        role: str = "",
     ) -> None:
         self.symmetric = bool(symmetric)
         self.check_symmetry = bool(check_symmetry)
@@ -271,6 +279,7 @@ class DirectSolver:
         self.max_backward_error = float(max_backward_error)
         self.refine = max(0, int(refine))
         self.refine_tol = float(refine_tol)
+        self.role = str(role)
         self.timings: dict[str, float] = {
             "prepare": 0.0, "analyse": 0.0, "factor": 0.0, "solve": 0.0,
         }
@@ -412,7 +421,7 @@ class DirectSolver:
                 "singular matrix (e.g. pressure fixed nowhere, with an inconsistent "
                 f"right-hand side) or unstable factorisation{self._residual_hint()}"
             )
-        if checked and bwe > 1e-10:
+        if checked and bwe > self.accuracy_warning:
             warnings.warn(
                 f"{self.name}: backward error {bwe:.3g} (relative residual {res:.3g}) after "
                 f"{steps} refinement step(s){self._residual_hint()}",
@@ -438,6 +447,19 @@ class DirectSolver:
         b = _check_rhs(b, self._A.shape[0])
         self.counts["solve"] += 1
         return self._solve(b)
+
+    def set_structure(self, velocity: np.ndarray, near_null: np.ndarray | None = None) -> None:
+        """Describe a saddle point system before :meth:`factorize`; only backends with
+        :attr:`uses_structure` use it (the iterative ``petsc-iterative``), the others ignore it.
+
+        Parameters
+        ----------
+        velocity : ndarray of bool, shape (n,)
+            Which unknowns are velocities; the rest are pressures.
+        near_null : ndarray, shape (k, n), optional
+            Vectors the velocity block nearly annihilates (rigid-body modes), for
+            algebraic multigrid.
+        """
 
     def stricter(self) -> bool:
         """Refactorise the current matrix with stricter pivoting, for a retry; False when there is none.
