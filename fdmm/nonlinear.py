@@ -129,7 +129,7 @@ def solution_vector(assembler: StokesAssembler, system, sol: StokesSolution) -> 
     num = system.numbering
     x = np.zeros(system.matrix.shape[0])
     p = sol.p
-    if system.pressure == "mean":
+    if system.pressure == "mean" and num.ref_cell is not None:
         ix, iy = num.ref_cell
         p = p - p[iy, ix]
     for ids, values in ((num.vx, sol.vx), (num.vy, sol.vy), (num.p, p / system.kcont)):

@@ -9,11 +9,13 @@ less than the solve they feed at every size where distribution helps).
 
 Failure semantics (no rank is ever left waiting):
 
-* an error inside a collective solve on any rank is agreed on by all ranks (:func:`agree`) and
-  raised on rank 0 as :class:`fdmm.linalg.SolverError` naming the rank and its message; the run
-  then stops as a serial run would, and :func:`shutdown` releases the waiting ranks;
-* any other error on a waiting rank prints ``fdmm (rank r): ...`` and aborts every rank
-  (``MPI_Abort``), so ``mpiexec`` returns non-zero with that message;
+* a solver failure that every rank detects alike (a factorisation's error code, an iteration
+  that did not converge) is agreed on by all ranks (:func:`agree`) and raised on rank 0 as
+  :class:`fdmm.linalg.SolverError`; the run then goes on or stops as a serial run would, and
+  :func:`shutdown` releases the waiting ranks;
+* any other error on any rank (which may leave the others inside a collective operation) prints
+  ``fdmm (rank r of N): error: ...`` and aborts every rank (``MPI_Abort``), so ``mpiexec``
+  returns non-zero with that message;
 * rank 0 always releases the other ranks on the way out (:func:`run`).
 
 Whether fdmm runs under MPI is read from the launcher's environment (``PMI_SIZE`` from MPICH's
@@ -96,11 +98,14 @@ def command(op: str, payload: Any = None) -> None:
         world.send((op, payload), dest=dest, tag=COMMAND_TAG)
 
 
-def agree(action: Callable[[], Any]) -> Any:
+def agree(action: Callable[[], Any], expected: tuple[type[BaseException], ...] = ()) -> Any:
     """Run ``action`` on this rank, then agree with every rank on whether all succeeded.
 
-    Every rank of a collective operation calls this with its part; each reaches the final
-    exchange whatever happened, so no rank is left waiting.
+    Every rank of a collective operation calls this with its part. An ``expected`` error is one that
+    every rank detects at the same point, after the collective work (a solver's convergence test,
+    a factorisation's failure code): each rank then reaches the final exchange, and all raise. Any
+    other error may leave the other ranks inside a collective operation, so it aborts every rank
+    with its message (:func:`abort`); in a serial run it propagates as it is.
 
     Returns
     -------
@@ -109,18 +114,25 @@ def agree(action: Callable[[], Any]) -> Any:
     Raises
     ------
     CollectiveError
-        On every rank, when ``action`` raised on any rank; the message lists each failing rank
-        with its error.
+        On every rank, when ``action`` raised an ``expected`` error on any rank; the message is that
+        error's when every rank failed alike, else it lists each failing rank with its error.
     """
     world = comm()
     result, failure = None, None
     try:
         result = action()
-    except Exception as exc:  # reported to every rank below, raised there as CollectiveError
-        failure = f"rank {world.Get_rank()}: {type(exc).__name__}: {exc}"
-    failures = [f for f in world.allgather(failure) if f is not None]
+    except expected as exc:
+        failure = str(exc)
+    except BaseException as exc:  # noqa: BLE001  (the other ranks may wait in a collective: end them all)
+        if world.Get_size() == 1:
+            raise
+        abort(exc)
+    every = world.allgather(failure)
+    failures = [(r, f) for r, f in enumerate(every) if f is not None]
     if failures:
-        raise CollectiveError("; ".join(failures))
+        if len(failures) == len(every) and len(set(every)) == 1:  # the usual case: one finding, seen by all
+            raise CollectiveError(every[0] + (f" (on all {len(every)} ranks)" if len(every) > 1 else ""))
+        raise CollectiveError("; ".join(f"rank {r}: {f}" for r, f in failures))
     return result
 
 

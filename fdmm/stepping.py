@@ -167,7 +167,7 @@ class Model:
         #: Whether a step iterates: its system depends on its solution (creep laws, plasticity).
         self.iterates = self.needs_strain_rate or (self.rheology is not None and self.rheology.plastic)
         self.stokes = StokesSolver(self.grid, config.velocity_bcs(0.0), backend=config.solver.backend,
-                                   tolerance=config.solver.tolerance)
+                                   tolerance=config.solver.tolerance, solver_options=config.solver.petsc)
         #: The free surface (sticky air, FSSA, the tracked surface; :mod:`fdmm.free_surface`), or None.
         self.free_surface = None if config.free_surface is None else FreeSurface(config, self.grid)
         #: Markers raised to ``physics.eta_min`` and lowered to ``physics.eta_max`` by the last evaluation.

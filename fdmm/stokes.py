@@ -179,7 +179,7 @@ class StokesAssembler:
         fixes it: only ``"mean"`` (the default) is accepted then, and the pressure is not shifted.
     """
 
-    def __init__(self, grid: Grid, bcs: VelocityBCs | None = None, pressure="mean"):
+    def __init__(self, grid: Grid, bcs: VelocityBCs | None = None, pressure="mean", pin: bool = True):
         self.grid = grid
         self.pressure, self._ref_cell, self.p_ref = _parse_pressure(grid, pressure)
         #: Largest tolerated relative net boundary outflow for prescribed velocities (closed boxes).
@@ -187,6 +187,10 @@ class StokesAssembler:
         #: ``theta * dt`` of the free-surface stabilisation (:meth:`set_stabilisation`); None: none.
         self.stabilisation: float | None = None
         self.numbering: Numbering | None = None
+        #: Eliminate one cell's pressure (``pressure="mean"``) so that the matrix is non-singular. An
+        #: iterative solver is given the constant-pressure null space instead (:class:`StokesSolver`):
+        #: the pinned cell slows its convergence (the falling block at 51 x 51: 300 FGMRES iterations).
+        self.pin = pin
         self.set_bcs(bcs if bcs is not None else VelocityBCs())
 
     def set_bcs(self, bcs: VelocityBCs) -> None:
@@ -210,7 +214,7 @@ class StokesAssembler:
                                    "pressure as the open top fixes it")
         self.bcs = bcs
         if self.numbering is None or self.numbering.open_top != bcs.open_top:
-            ref = None if bcs.open_top else self._ref_cell
+            ref = None if bcs.open_top or not self.pin else self._ref_cell
             self.numbering = Numbering.build(self.grid, ref, bcs.open_top)
             self._pattern: Pattern | None = None
 
@@ -372,7 +376,6 @@ class StokesSolver:
 
     def __init__(self, grid: Grid, bcs: VelocityBCs | None = None, pressure="mean", backend: str = "auto",
                  residual_tol: float = 1e-10, tolerance: float = 1e-5, solver_options: dict | None = None):
-        self.assembler = StokesAssembler(grid, bcs, pressure)
         self.grid = grid
         self.residual_tol = float(residual_tol)
         if not (np.isfinite(tolerance) and tolerance > 0):
@@ -380,6 +383,7 @@ class StokesSolver:
         self.tolerance = float(tolerance)
         self.linear = linalg.make_solver(backend, symmetric=True, role="stokes",
                                          **({"options": solver_options} if solver_options else {}))
+        self.assembler = StokesAssembler(grid, bcs, pressure, pin=not getattr(self.linear, "uses_structure", False))
         #: Whether the backend was chosen automatically (``"auto"`` without ``FDMM_SOLVER``): only then
         #: may a failed factorisation fall back to SuperLU (:meth:`_fall_back`).
         self.automatic = str(backend).strip().lower() == "auto" and \
@@ -439,7 +443,10 @@ class StokesSolver:
         A, b = system.matrix, system.rhs
         As, sc = system.equilibrated()
         if getattr(self.linear, "uses_structure", False):  # the iterative backend's fieldsplit and multigrid
-            self.linear.set_structure(system.velocity_mask, system.rigid_body_modes() / sc)
+            velocity = system.velocity_mask
+            free_level = system.pressure == "mean" and system.numbering.ref_cell is None
+            self.linear.set_structure(velocity, system.rigid_body_modes() / sc,
+                                      np.where(velocity, 0.0, 1.0 / sc) if free_level else None)
         # The backend's accuracy warning judges the equilibrated system; what decides here is the
         # estimate of the velocities' error on the system itself (fdmm.stokes_accuracy).
         with warnings.catch_warnings():

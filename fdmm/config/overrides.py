@@ -142,8 +142,10 @@ def _step(tp: Any, above: Any, container: Any, parts: list[str], i: int) -> tupl
         return key, (f.annotation if f is not None else None), f, node
     origin = typing.get_origin(node)
     if origin in (dict, abc.Mapping):
-        note = (above.json_schema_extra or {}).get("keys", "") if above is not None else ""
-        _need(key, list(container), f"{where} ({note})" if note else where)
+        extra = (above.json_schema_extra or {}) if above is not None else {}
+        note = extra.get("keys", "")
+        if not extra.get("any_key"):  # a table of free keys (solver.petsc) takes new ones
+            _need(key, list(container), f"{where} ({note})" if note else where)
         return key, typing.get_args(node)[1], None, None
     if origin is tuple:
         return _index(container, key), typing.get_args(node)[0], None, None

@@ -517,10 +517,27 @@ class SolverConfig(Section):
     """``[solver]``: the direct-solver backend (``"auto"`` or a name of :mod:`fdmm.linalg`) and the
     accuracy a Stokes solve must reach."""
 
-    backend: Backend = Field("auto", description="Direct-solver backend.")
+    backend: Backend = Field("auto", description=(
+        "Linear-solver backend: a direct one, or 'petsc-iterative' for grids too large to factorise "
+        "(docs/scaling.md); 'auto' takes the fastest installed direct one (under mpiexec: 'petsc')."))
     tolerance: float = Field(1e-5, gt=0.0, lt=1.0, allow_inf_nan=False, description=(
         "Largest estimated relative error of a Stokes solve's velocities; a solve that misses it stops the "
         "run (docs/solvers.md, 'Viscosity contrast')."))
+    petsc: dict[str, str | bool | int | float] = Field(default_factory=dict, description=(
+        "PETSc options of the Stokes solver for the 'petsc' backends, names without the leading '-' and "
+        "without the 'stokes_' prefix, e.g. {mat_mumps_icntl_14 = 50} or {fieldsplit_u_ksp_rtol = 1e-3}; "
+        "PETSC_OPTIONS in the environment applies on top (docs/scaling.md)."),
+        json_schema_extra={"any_key": True, "keys": "PETSc option names"})
+
+    @model_validator(mode="after")
+    def _petsc_needs_petsc(self) -> "SolverConfig":
+        if self.petsc and not str(self.backend).startswith("petsc"):
+            raise ValueError(f"solver.petsc options apply only to the 'petsc' and 'petsc-iterative' backends, "
+                             f"but solver.backend = {self.backend!r}")
+        for key in self.petsc:
+            if not key.strip("-") or any(c.isspace() for c in key):
+                raise ValueError(f"solver.petsc: {key!r} is not a PETSc option name")
+        return self
 
 
 #: What a time step does when its nonlinear iterations miss the tolerance.

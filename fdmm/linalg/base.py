@@ -448,7 +448,8 @@ class DirectSolver:
         self.counts["solve"] += 1
         return self._solve(b)
 
-    def set_structure(self, velocity: np.ndarray, near_null: np.ndarray | None = None) -> None:
+    def set_structure(self, velocity: np.ndarray, near_null: np.ndarray | None = None,
+                      null: np.ndarray | None = None) -> None:
         """Describe a saddle point system before :meth:`factorize`; only backends with
         :attr:`uses_structure` use it (the iterative ``petsc-iterative``), the others ignore it.
 
@@ -459,6 +460,9 @@ class DirectSolver:
         near_null : ndarray, shape (k, n), optional
             Vectors the velocity block nearly annihilates (rigid-body modes), for
             algebraic multigrid.
+        null : ndarray, shape (n,), optional
+            The matrix's null vector when it is singular (a constant pressure that no cell
+            fixes); the solution is then the one orthogonal to it.
         """
 
     def stricter(self) -> bool:

@@ -43,6 +43,8 @@ logger = logging.getLogger(__name__)
 ORDERINGS: dict[str, int] = {"amd": 0, "amf": 2, "scotch": 3, "pord": 4, "metis": 5, "qamd": 6, "auto": 7}
 #: Direct factorisation packages of the ``petsc`` backend.
 PACKAGES: tuple[str, ...] = ("mumps", "superlu_dist")
+#: Most FGMRES iterations of a correction (:meth:`PetscIterativeSolver.apply_inverse`).
+CORRECTION_MAX_IT = 30
 #: Data message tag of the array transfers between ranks.
 DATA_TAG = 7302
 
@@ -147,6 +149,10 @@ class _Part:
         near = split.get("near_null")
         if near is not None and len(near):
             iu.compose("nearnullspace", self._near_null_space(near[:, velocity]))
+        if split.get("null") is not None:  # a free pressure level: FGMRES works orthogonally to it
+            null = self._near_null_space(split["null"][None, :])
+            self.mat.setNullSpace(null)
+            self.mat.setTransposeNullSpace(null)  # PETSc projects the right-hand side only with this one
         pc.setType("fieldsplit")
         pc.setFieldSplitIS(("u", iu), ("p", ip))
         pc.setFieldSplitType(PETSc.PC.CompositeType.SCHUR)
@@ -207,24 +213,29 @@ class _Part:
         return text
 
     def solve(self, b: np.ndarray, rtol: float | None) -> np.ndarray:
+        """Solve with the part ``b`` of the right-hand side; ``rtol``: a correction's looser tolerance.
+
+        A correction that does not reach ``rtol`` within :data:`CORRECTION_MAX_IT` iterations is returned
+        as it is: the caller judges it (the Stokes refinement keeps it only if it halves the residual).
+        """
         PETSc = self.PETSc
         bv = self.mat.createVecLeft()
         xv = self.mat.createVecRight()
         bv.array[:] = self.flip * b
         if rtol is not None:
-            self.ksp.setTolerances(rtol=rtol)
+            self.ksp.setTolerances(rtol=rtol, max_it=CORRECTION_MAX_IT)
         try:
             t0 = time.perf_counter()
             self.ksp.solve(bv, xv)
             seconds = time.perf_counter() - t0
         finally:
             if rtol is not None:
-                self.ksp.setTolerances(rtol=self.settings["rtol"])
+                self.ksp.setTolerances(rtol=self.settings["rtol"], max_it=self.settings["max_it"])
         reason = int(self.ksp.getConvergedReason())
         its = int(self.ksp.getIterationNumber())
         self.last.update(iterations=its, converged_reason=_reason_names(PETSc).get(reason, str(reason)),
                          solve_s=seconds, residual_norm=float(self.ksp.getResidualNorm()))
-        if reason < 0:
+        if reason < 0 and not (rtol is not None and reason == int(PETSc.KSP.ConvergedReason.DIVERGED_MAX_IT)):
             raise SolverError(f"{'FGMRES' if self.settings['iterative'] else 'the solve'} did not converge: "
                               f"{self.last['converged_reason']} after {its} iteration(s)"
                               f"{'; ' + self._factor_error(int(self.ksp.getPC().getFailedReason())) if reason == -11 else ''}")
@@ -262,7 +273,7 @@ def _setup(sid: int, settings: dict[str, Any], n: int, rows: tuple[int, int], cs
         part.keep_pattern(csr[0], csr[1])
         part.setup(n, rows, csr, split)
         return part.last
-    return parallel.agree(action)
+    return parallel.agree(action, (SolverError,))
 
 
 def _update(sid: int, data: np.ndarray) -> dict[str, Any]:
@@ -270,11 +281,11 @@ def _update(sid: int, data: np.ndarray) -> dict[str, Any]:
         part = _parts[sid]
         part.update(data)
         return part.last
-    return parallel.agree(action)
+    return parallel.agree(action, (SolverError,))
 
 
 def _solve(sid: int, b: np.ndarray, rtol: float | None) -> np.ndarray:
-    return parallel.agree(lambda: _parts[sid].solve(b, rtol))
+    return parallel.agree(lambda: _parts[sid].solve(b, rtol), (SolverError,))
 
 
 def _close(sid: int) -> None:
@@ -306,9 +317,11 @@ def _serve_setup(p: dict[str, Any]) -> None:
     arrays = _recv_arrays(p["specs"])
     split = None
     if p["split"] is not None:
-        velocity, schur, *near = arrays[3:]
+        velocity, schur, *rest = arrays[3:]
+        near = rest.pop(0) if p["split"]["near_null"] else None
+        null = rest.pop(0) if p["split"]["null"] else None
         split = {"flip": p["split"]["flip"], "velocity": velocity.astype(bool), "schur": schur,
-                 "near_null": near[0] if near else None}
+                 "near_null": near, "null": null}
     _setup(p["id"], p["settings"], p["n"], tuple(p["rows"]), tuple(arrays[:3]), split)
 
 
@@ -370,7 +383,7 @@ class PetscSolver(DirectSolver):
         self.settings: dict[str, Any] = {
             "package": package, "ordering": ordering, "ldlt": bool(ldlt), "iterative": self.iterative,
             "options": {str(k).lstrip("-"): _option_value(v) for k, v in (options or {}).items()},
-            "role": self.role, "rtol": 1e-9, "max_it": 300, "restart": 30, "velocity_rtol": 1e-2,
+            "role": self.role, "rtol": 1e-10, "max_it": 300, "restart": 30, "velocity_rtol": 1e-2,
         }
         self._sid: int | None = None
         self._rows: list[tuple[int, int]] = []
@@ -403,7 +416,7 @@ class PetscSolver(DirectSolver):
         B = A[~velocity][:, velocity]
         schur = diag[~velocity] - np.asarray(B.multiply(B) @ (1.0 / dv)).ravel()
         return {"flip": bool(dv[0] < 0), "velocity": velocity, "schur": schur,
-                "near_null": self._structure.get("near_null")}
+                "near_null": self._structure.get("near_null"), "null": self._structure.get("null")}
 
     def _factorize(self, A: sp.csr_matrix) -> None:
         self._release()
@@ -416,18 +429,24 @@ class PetscSolver(DirectSolver):
             r0, r1 = self._rows[dest]
             arrays = [A.indptr[r0:r1 + 1] - A.indptr[r0], A.indices[A.indptr[r0]:A.indptr[r1]],
                       A.data[A.indptr[r0]:A.indptr[r1]]]
+            meta = None
             if split is not None:
                 arrays += [split["velocity"][r0:r1].astype(np.uint8), self._schur_part(split, r0, r1)]
+                meta = {"flip": split["flip"], "near_null": split["near_null"] is not None,
+                        "null": split["null"] is not None}
                 if split["near_null"] is not None:
                     arrays.append(split["near_null"][:, r0:r1])
+                if split["null"] is not None:
+                    arrays.append(split["null"][r0:r1])
             _post(dest, "petsc.setup", {"id": self._sid, "settings": self.settings, "n": n, "rows": (r0, r1),
-                                        "split": None if split is None else {"flip": split["flip"]}}, arrays)
+                                        "split": meta}, arrays)
         r0, r1 = self._rows[0]
         csr = (A.indptr[r0:r1 + 1] - A.indptr[r0], A.indices[A.indptr[r0]:A.indptr[r1]],
                A.data[A.indptr[r0]:A.indptr[r1]])
         mine = None if split is None else {
             "flip": split["flip"], "velocity": split["velocity"][r0:r1], "schur": self._schur_part(split, r0, r1),
-            "near_null": None if split["near_null"] is None else split["near_null"][:, r0:r1]}
+            "near_null": None if split["near_null"] is None else split["near_null"][:, r0:r1],
+            "null": None if split["null"] is None else split["null"][r0:r1]}
         last = self._collective(lambda: _setup(self._sid, self.settings, n, (r0, r1), csr, mine), "factorisation")
         self._finish_factor(time.perf_counter() - t0, last, analysed=True)
 
@@ -486,10 +505,7 @@ class PetscSolver(DirectSolver):
         try:
             return action()
         except parallel.CollectiveError as exc:
-            text = str(exc)
-            if len(self._rows) == 1 and text.startswith("rank 0: SolverError: "):
-                text = text[len("rank 0: SolverError: "):]
-            raise SolverError(f"{self.name}: {what} failed: {text}") from exc
+            raise SolverError(f"{self.name}: {what} failed: {exc}") from exc
 
     def _release(self) -> None:
         if self._sid is None:
@@ -518,17 +534,19 @@ class PetscIterativeSolver(PetscSolver):
     Parameters
     ----------
     symmetric : bool, default False
-    rtol : float, default 1e-9
-        Relative tolerance of FGMRES on the (equilibrated) residual.
+    rtol : float, default 1e-10
+        Relative tolerance of FGMRES on the (equilibrated) residual: tight enough that the Stokes
+        solver's unscaled residual check (1e-10) needs no correction on SolCx and the falling block.
     max_it : int, default 300
         Iterations after which the solve fails with ``DIVERGED_ITS``.
-    restart : int, default 30
-        FGMRES restart length (memory: two vectors per iteration up to it).
+    restart : int, default 100
+        FGMRES restart length (memory: two vectors per iteration up to it). With 30 the falling block
+        stagnated at every restart (300 iterations without converging at 201 nodes; 42 with 100).
     velocity_rtol : float, default 1e-2
         Tolerance of the inner conjugate-gradient solve of the velocity block.
     correction_rtol : float, default 1e-4
         Tolerance of :meth:`apply_inverse` (the corrections of the Stokes solver's refinement, which
-        need only a few digits).
+        need only a few digits); at most :data:`CORRECTION_MAX_IT` iterations.
     options : dict, optional
         PETSc options, as for :class:`PetscSolver`.
     **kwargs
@@ -548,7 +566,7 @@ class PetscIterativeSolver(PetscSolver):
     uses_structure = True
     accuracy_warning = float("inf")  # judged by the iteration's own convergence test
 
-    def __init__(self, symmetric: bool = False, *, rtol: float = 1e-9, max_it: int = 300, restart: int = 30,
+    def __init__(self, symmetric: bool = False, *, rtol: float = 1e-10, max_it: int = 300, restart: int = 100,
                  velocity_rtol: float = 1e-2, correction_rtol: float = 1e-4, options: dict[str, Any] | None = None,
                  **kwargs: Any) -> None:
         kwargs.setdefault("refine", 0)
@@ -562,13 +580,17 @@ class PetscIterativeSolver(PetscSolver):
                              velocity_rtol=float(velocity_rtol))
         self.correction_rtol = float(correction_rtol)
 
-    def set_structure(self, velocity: np.ndarray, near_null: np.ndarray | None = None) -> None:
-        """The velocity mask and rigid-body modes (see :meth:`DirectSolver.set_structure`)."""
+    def set_structure(self, velocity: np.ndarray, near_null: np.ndarray | None = None,
+                      null: np.ndarray | None = None) -> None:
+        """The velocity mask, rigid-body modes and null vector (see :meth:`DirectSolver.set_structure`)."""
         velocity = np.asarray(velocity, dtype=bool)
         near = None if near_null is None else np.atleast_2d(np.asarray(near_null, dtype=float))
         if near is not None and near.shape[1] != velocity.size:
             raise SolverError(f"{self.name}: near_null has {near.shape[1]} entries per vector, velocity {velocity.size}")
-        self._structure = {"velocity": velocity, "near_null": near}
+        null = None if null is None else np.asarray(null, dtype=float)
+        if null is not None and null.shape != velocity.shape:
+            raise SolverError(f"{self.name}: null has {null.size} entries, velocity {velocity.size}")
+        self._structure = {"velocity": velocity, "near_null": near, "null": null}
 
     def apply_inverse(self, b: Any) -> np.ndarray:
         """A correction to ``correction_rtol`` (see :meth:`DirectSolver.apply_inverse`)."""
