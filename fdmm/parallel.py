@@ -151,7 +151,7 @@ def serve() -> int:
     A :class:`CollectiveError` (already reported to rank 0) lets the rank wait for the next
     command; any other error aborts every rank with its message.
     """
-    import fdmm.linalg.petsc  # noqa: F401  (registers the solver commands)
+    import fdmm.linalg.petsc_ranks  # noqa: F401  (registers the solver commands)
 
     world = comm()
     while True:
@@ -181,7 +181,7 @@ def abort(exc: BaseException) -> None:
 
 def _initialise_petsc() -> None:
     """Initialise PETSc on every rank now: its initialisation is collective over all ranks."""
-    from fdmm.linalg.petsc import import_petsc
+    from fdmm.linalg.petsc_ranks import import_petsc
 
     try:
         import_petsc()

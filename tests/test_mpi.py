@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from fdmm.linalg.petsc import probe
+from fdmm.linalg.petsc_ranks import probe
 
 MPIEXEC = shutil.which("mpiexec", path=os.path.dirname(sys.executable))
 pytestmark = [
@@ -72,12 +72,12 @@ def test_error_inside_a_solve_on_rank_1_ends_both_ranks_with_its_message(tmp_pat
     script = textwrap.dedent("""
         import sys
         from fdmm import parallel
-        from fdmm.linalg import petsc
+        from fdmm.linalg import petsc_ranks
         from fdmm.cli import main
         if parallel.rank() == 1:
             def broken(self, *args, **kwargs):
                 raise RuntimeError("injected failure on rank 1")
-            petsc._Part.setup = broken
+            petsc_ranks._Part.setup = broken
         sys.exit(main())
     """)
     out = fdmm(2, ["run", *MODEL, "--out", "broken"], tmp_path, script)
@@ -92,7 +92,7 @@ def test_fatal_error_on_a_waiting_rank_aborts_every_rank_with_its_message(tmp_pa
         from fdmm import parallel
         from fdmm.cli import main
         if parallel.rank() == 1:
-            import fdmm.linalg.petsc
+            import fdmm.linalg.petsc_ranks
             def broken(payload):
                 raise MemoryError("injected: rank 1 ran out of memory")
             parallel.register("petsc.setup", broken)

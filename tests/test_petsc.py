@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from fdmm import linalg
-from fdmm.linalg.petsc import probe
+from fdmm.linalg.petsc_ranks import probe
 
 pytestmark = pytest.mark.skipif(probe() is not None, reason=f"petsc4py not available: {probe()}")
 
