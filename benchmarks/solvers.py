@@ -6,7 +6,8 @@ falling block's 100 km block of 1e27 Pa s in a 1e21 Pa s mantle), then times one
 scratch (analysis + factorisation + solve, as :class:`fdmm.stokes.StokesSolver` does it, including
 its refinement) and a second solve of the same system (the refactorisation of a time loop), and
 reports the process's peak memory (summed over ranks), the relative residual and, for the iterative
-solver, its FGMRES iterations. Every time is also printed as a ratio to the fastest direct solve of
+solver, its FGMRES iterations. "solver MB" is the peak less the peak of the assembly alone (one
+assembly and equilibration before the timed solves; on rank 0). Every time is also printed as a ratio to the fastest direct solve of
 the same case and size in this run.
 
 Targets (issue "Distributed solves on PETSc"): the iterative solver converges in at most 100
@@ -61,7 +62,9 @@ def build(case: str, n: int):
 
         c = get_case("solcx")
         grid = c.grid(n)
-        m = grid_materials(c, grid, "harmonic")
+        # 2 subsamples a side give the 8-subsample harmonic means to 3e-15 (odd n: the jump at x = 0.5 lies on
+        # a node line, so only node control volumes are cut, in halves) at 1/16 of the memory
+        m = grid_materials(c, grid, "harmonic", subsamples=2)
         return grid, {"eta_s": m["eta_s"], "eta_n": m["eta_n"], "rho_vx": m["rho_vx"], "rho_vy": m["rho_vy"],
                       "gravity": (0.0, -1.0)}
     grid = Grid(n, n, 0.0, 500e3, 0.0, 500e3)
@@ -76,8 +79,11 @@ def worker(case: str, n: int, backend: str, out: str) -> int:
     def main() -> int:
         grid, f = build(case, n)
         solver = StokesSolver(grid, backend=backend)
-        base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
         args = (f["eta_s"], f["eta_n"], f["rho_vx"], f["rho_vy"], f["gravity"])
+        system = solver.assembler.assemble(*args)  # the assembly's own peak, to tell the solver's apart
+        system.equilibrated()
+        del system
+        base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
         t0 = time.perf_counter()
         sol = solver.solve(*args)
         first = time.perf_counter() - t0
@@ -126,7 +132,8 @@ def measure(case: str, n: int, backend: str, ranks: int, folder: str, timeout: f
 
 def table(results: list[dict]) -> None:
     print(f"{'case':<14}{'nodes':>6}{'unknowns':>10} {'solver':<17}{'ranks':>5}{'first s':>9}{'again s':>9}"
-          f"{'peak MB':>9}{'residual':>10}{'its':>5}{'first/best':>11}{'again/best':>11}{'mem/best':>9}")
+          f"{'peak MB':>9}{'solver MB':>10}{'residual':>10}{'its':>5}{'first/best':>11}{'again/best':>11}"
+          f"{'mem/best':>9}")
     groups: dict[tuple, list[dict]] = {}
     for r in results:
         groups.setdefault((r["case"], r["n"]), []).append(r)
@@ -143,7 +150,8 @@ def table(results: list[dict]) -> None:
                 return f"{v / best:>11.2f}" if best else f"{'-':>11}"
             its = r["iterations"] if r["iterations"] is not None else "-"
             print(f"{case:<14}{n:>6}{r['unknowns']:>10} {r['backend']:<17}{r['ranks']:>5}{r['first_s']:>9.2f}"
-                  f"{r['again_s']:>9.2f}{r['peak_mb']:>9.0f}{r['residual']:>10.1e}{its:>5}"
+                  f"{r['again_s']:>9.2f}{r['peak_mb']:>9.0f}{r['peak_mb'] - r['assembly_rss_mb']:>10.0f}"
+                  f"{r['residual']:>10.1e}{its:>5}"
                   f"{ratio(r['first_s'], best_first)}{ratio(r['again_s'], best_again)}"
                   f"{(r['peak_mb'] / best_mem if best_mem else float('nan')):>9.2f}")
 

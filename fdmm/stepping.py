@@ -61,6 +61,7 @@ DIAGNOSTIC_COLUMNS = [
     "heat_content_start", "subgrid_max_change", "steady_change", "eta_cut_min", "eta_cut_max",
     "nonlinear_iterations", "nonlinear_residual", "nonlinear_unconverged", "nonlinear_inner",
     "topography_max", "topography_min", "topography_mean", "surface_eroded", "surface_deposited",
+    "stokes_iterations",
 ]
 #: Most repeats of a step's energy solve with a proportionally smaller ``dt``.
 MAX_REPEATS = 20
@@ -584,7 +585,7 @@ class Model:
         row.update({
             "step": self.step, "time": self.time, "dt": dt, "vrms": sol.vrms(), "vmax": sol.vmax(),
             "markers": len(self.markers), "markers_added": pop.added, "markers_removed": pop.removed,
-            "stokes_residual": sol.residual, "t_properties": c1 - c0, "t_to_grid": c2 - c1, "t_solve": c3 - c2,
+            "stokes_residual": sol.residual, "stokes_iterations": sol.info.get("iterations"), "t_properties": c1 - c0, "t_to_grid": c2 - c1, "t_solve": c3 - c2,
             "t_energy": c4 - c3, "t_to_markers": c5 - c4, "t_advect": c6 - c5, "t_population": c7 - c6,
             "nonlinear_iterations": nonlinear.iterations, "nonlinear_residual": nonlinear.residuals[-1],
             "nonlinear_unconverged": int(not nonlinear.converged), "nonlinear_inner": nonlinear.inner_iterations,

@@ -114,6 +114,8 @@ def _settable_paths(tp, prefix):
         below = unwrap(field.annotation)
         if is_model(below):
             yield from _settable_paths(below, path)
+        elif (field.json_schema_extra or {}).get("any_key"):  # a table of free keys (solver.petsc)
+            yield f"{path}.any_option_name"
         elif prefix:
             yield path
 
