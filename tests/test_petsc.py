@@ -91,7 +91,7 @@ def test_model_file_options_reach_petsc_and_the_thermal_model_runs(tmp_path):
     from fdmm.stepping import Model
 
     rows = {}
-    for backend in ("superlu", "petsc"):
+    for backend in ("superlu", "petsc", "petsc-iterative"):
         over = ["domain.nx=21", "domain.ny=21", f"solver.backend={backend}"]
         if backend == "petsc":
             over.append("solver.petsc.mat_mumps_icntl_7=6")
@@ -100,9 +100,12 @@ def test_model_file_options_reach_petsc_and_the_thermal_model_runs(tmp_path):
         if backend == "petsc":
             factor = model.stokes.linear
             assert factor.settings["options"] == {"mat_mumps_icntl_7": "6"}
-    for a, b in zip(rows["superlu"], rows["petsc"]):
-        assert abs(a["vrms"] - b["vrms"]) <= 1e-9 * a["vrms"]
-        assert abs(a["T_mean"] - b["T_mean"]) <= 1e-9 * abs(a["T_mean"])
+    for backend in ("petsc", "petsc-iterative"):  # the iterative one also solves the energy equation (GMRES)
+        for a, b in zip(rows["superlu"], rows[backend]):
+            assert abs(a["vrms"] - b["vrms"]) <= 1e-9 * a["vrms"]
+            assert abs(a["T_mean"] - b["T_mean"]) <= 1e-9 * abs(a["T_mean"])
+            assert (b["stokes_iterations"] is None) == (backend == "petsc")
+    assert 0 < rows["petsc-iterative"][0]["stokes_iterations"] <= 40
 
 
 def test_petsc_options_need_a_petsc_backend():
