@@ -51,6 +51,8 @@ def test_iteration_limit_is_an_error_with_petscs_reason():
     solver = StokesSolver(grid, backend="petsc-iterative", solver_options={"ksp_max_it": 3})
     with pytest.raises(StokesSolveError, match=r"DIVERGED_MAX_IT after 3 iteration\(s\)"):
         solver.solve(*fields)
+    # one solver's options stay its own: the next solver converges with the defaults
+    assert StokesSolver(grid, backend="petsc-iterative").solve(*fields).info["iterations"] > 3
 
 
 def test_direct_refactorisation_reuses_the_analysis_and_changes_the_answer():
@@ -113,3 +115,25 @@ def test_petsc_options_need_a_petsc_backend():
 
     with pytest.raises(ConfigError, match="solver.petsc options apply only to the 'petsc' and 'petsc-iterative'"):
         load_model("falling-block", overrides=["solver.petsc.ksp_rtol=1e-3"])
+
+
+def test_petsc_errors_are_named(monkeypatch):
+    from fdmm.linalg import petsc, petsc_ranks
+
+    PETSc = petsc_ranks.import_petsc()
+    A, _ = __import__("linalg_matrices").saddle_point(8)
+    solver = linalg.make_solver("petsc", symmetric=True)
+    solver.factorize(A)
+
+    def fails(code):
+        def solve(self, b, rtol):
+            raise PETSc.Error(code)
+        return solve
+
+    monkeypatch.setattr(petsc_ranks._Part, "solve", fails(55))
+    with pytest.raises(MemoryError, match="PETSc ran out of memory in the solve"):
+        solver.solve(np.ones(A.shape[0]))
+    monkeypatch.setattr(petsc_ranks._Part, "solve", fails(76))
+    with pytest.raises(linalg.SolverError, match=r"PETSc error 76 \(error in a library PETSc calls"):
+        solver.solve(np.ones(A.shape[0]))
+    assert petsc.PETSC_ERR_MEM == 55

@@ -40,6 +40,14 @@ from fdmm.linalg.petsc_ranks import (DATA_TAG, ORDERINGS, PACKAGES, close_part, 
 logger = logging.getLogger(__name__)
 
 _ids = itertools.count(1)
+#: PETSc's error code for a failed allocation.
+PETSC_ERR_MEM = 55
+#: PETSc error codes a solve can end with, by meaning (petscerror.h).
+PETSC_ERRORS: dict[int, str] = {55: "out of memory", 56: "operation not supported", 60: "nonconforming sizes",
+                                62: "wrong argument", 71: "zero pivot: singular matrix",
+                                72: "floating-point exception", 76: "error in a library PETSc calls (MUMPS, ...)",
+                                77: "PETSc library generated inconsistent data", 82: "iterative method failed",
+                                84: "integer overflow (too many entries for 32-bit indices)"}
 
 
 # --------------------------------------------------------------------------
@@ -204,10 +212,24 @@ class PetscSolver(DirectSolver):
         return x
 
     def _collective(self, action: Any, what: str) -> Any:
+        """Run a collective ``action`` (every rank's part of the ``what``) and name its failures.
+
+        PETSc's own errors reach here in a serial run only (under MPI they abort every rank):
+        out of memory (PETSc error 55) becomes :class:`MemoryError`, the others
+        :class:`SolverError` with PETSc's error code.
+        """
         try:
             return action()
         except parallel.CollectiveError as exc:
             raise SolverError(f"{self.name}: {what} failed: {exc}") from exc
+        except RuntimeError as exc:  # petsc4py.PETSc.Error
+            code = getattr(exc, "ierr", None)
+            if code is None:
+                raise
+            if code == PETSC_ERR_MEM:
+                raise MemoryError(f"{self.name}: PETSc ran out of memory in the {what}") from exc
+            raise SolverError(f"{self.name}: {what} failed: PETSc error {code} "
+                              f"({PETSC_ERRORS.get(code, 'see the PETSc message above')})") from exc
 
     def _release(self) -> None:
         if self._sid is None:

@@ -63,6 +63,31 @@ def _reason_names(PETSc: Any) -> dict[int, str]:
 # --------------------------------------------------------------------------
 
 
+class _Scoped:
+    """PETSc's global options database, with the values this solver adds taken out again afterwards.
+
+    A value already in the database (from ``PETSC_OPTIONS``) wins over the solver's; what the solver
+    adds is deleted by :meth:`restore`, so that one model's options never reach another solver.
+    """
+
+    def __init__(self, options: Any) -> None:
+        self.options = options
+        self.added: list[str] = []
+
+    def hasName(self, name: str) -> bool:  # noqa: N802  (PETSc's spelling)
+        return bool(self.options.hasName(name))
+
+    def default(self, name: str, value: Any) -> None:
+        if not self.options.hasName(name):
+            self.options[name] = value
+            self.added.append(name)
+
+    def restore(self) -> None:
+        for name in self.added:
+            self.options.delValue(name)
+        self.added.clear()
+
+
 class _Part:
     """The rows ``r0:r1`` of a system on this rank, its PETSc matrix and solver (collective methods)."""
 
@@ -86,19 +111,22 @@ class _Part:
                                               self.flip * data))
         self.mat.assemble()
         prefix = f"{s['role']}_" if s["role"] else "fdmm_"
-        opts = PETSc.Options()
+        opts = _Scoped(PETSc.Options())
         for key, value in s["options"].items():
-            opts[prefix + key] = value
+            opts.default(prefix + key, value)
         ksp = PETSc.KSP().create(self.world)
         ksp.setOptionsPrefix(prefix)
         ksp.setOperators(self.mat)
-        if s["iterative"]:
-            self._iterative(ksp, opts, prefix, rows, split)
-        else:
-            self._direct(ksp, opts, prefix)
-        ksp.setFromOptions()
-        self.ksp = ksp
-        self._factor()
+        try:
+            if s["iterative"]:
+                self._iterative(ksp, opts, prefix, rows, split)
+            else:
+                self._direct(ksp, opts, prefix)
+            ksp.setFromOptions()
+            self.ksp = ksp
+            self._factor()  # the sub-solvers read their options here
+        finally:
+            opts.restore()
 
     def _direct(self, ksp: Any, opts: Any, prefix: str) -> None:
         s = self.settings
@@ -108,8 +136,8 @@ class _Part:
             self.mat.setOption(self.PETSc.Mat.Option.SYMMETRIC, True)
         pc.setType("cholesky" if s["ldlt"] else "lu")
         pc.setFactorSolverType(s["package"])
-        if s["package"] == "mumps" and not opts.hasName(prefix + "mat_mumps_icntl_7"):
-            opts[prefix + "mat_mumps_icntl_7"] = ORDERINGS[s["ordering"]]
+        if s["package"] == "mumps":
+            opts.default(prefix + "mat_mumps_icntl_7", ORDERINGS[s["ordering"]])
 
     def _iterative(self, ksp: Any, opts: Any, prefix: str, rows: tuple[int, int], split: dict[str, Any] | None) -> None:
         PETSc, s = self.PETSc, self.settings
@@ -149,8 +177,7 @@ class _Part:
                     "fieldsplit_u_ksp_max_it": 200, "fieldsplit_u_pc_type": "gamg",
                     "fieldsplit_p_ksp_type": "preonly", "fieldsplit_p_pc_type": "jacobi"}
         for key, value in defaults.items():
-            if not opts.hasName(prefix + key):
-                opts[prefix + key] = value
+            opts.default(prefix + key, value)
 
     def _near_null_space(self, modes: np.ndarray) -> Any:
         """Orthonormalised (modified Gram-Schmidt, collective) near-null-space vectors of the velocity block."""
