@@ -74,6 +74,7 @@ def build(case: str, n: int):
 def worker(case: str, n: int, backend: str, out: str) -> int:
     """One measurement (in its own process, rank 0 of an MPI run or serial)."""
     from fdmm import parallel
+    from fdmm.linalg import petsc_ranks
     from fdmm.stokes import StokesSolver
 
     def main() -> int:
@@ -99,7 +100,7 @@ def worker(case: str, n: int, backend: str, out: str) -> int:
             json.dump(result, fh)
         return 0
 
-    status = parallel.run(main)
+    status = parallel.run(main, prepare=petsc_ranks.initialise)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     with open(f"{out}.rank{parallel.rank()}", "w") as fh:
         fh.write(f"{peak}\n")

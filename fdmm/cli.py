@@ -411,8 +411,9 @@ def main(argv: list[str] | None = None) -> int:
     solves (:func:`fdmm.parallel.run`).
     """
     from fdmm import parallel
+    from fdmm.linalg import petsc_ranks
 
-    return parallel.run(lambda: _main(argv))
+    return parallel.run(lambda: _main(argv), prepare=petsc_ranks.initialise)
 
 
 def _main(argv: list[str] | None) -> int:

@@ -149,10 +149,9 @@ def serve() -> int:
     """On ranks > 0: run rank 0's commands until it releases this rank; returns the exit status 0.
 
     A :class:`CollectiveError` (already reported to rank 0) lets the rank wait for the next
-    command; any other error aborts every rank with its message.
+    command; any other error aborts every rank with its message. The commands are those
+    :func:`register`-ed (by :mod:`fdmm.linalg.petsc_ranks`, which :func:`run`'s ``prepare`` imports).
     """
-    import fdmm.linalg.petsc_ranks  # noqa: F401  (registers the solver commands)
-
     world = comm()
     while True:
         op, payload = _wait_for_command(world)
@@ -179,17 +178,6 @@ def abort(exc: BaseException) -> None:
     world.Abort(1)
 
 
-def _initialise_petsc() -> None:
-    """Initialise PETSc on every rank now: its initialisation is collective over all ranks."""
-    from fdmm.linalg.petsc_ranks import import_petsc
-
-    try:
-        import_petsc()
-    except ImportError as exc:
-        raise RuntimeError(f"fdmm was started with {launched_size()} MPI ranks but petsc4py is not importable "
-                           f"({exc}); install the MPI extra: pip install 'fdmm[mpi]' (Python >= 3.12)") from exc
-
-
 def shutdown() -> None:
     """On rank 0 of an MPI run: release the waiting ranks (once); nothing in a serial run."""
     if launched_size() <= 1 or _state["released"] or rank() != 0:
@@ -198,16 +186,19 @@ def shutdown() -> None:
     command("stop")
 
 
-def run(main: Callable[[], int]) -> int:
+def run(main: Callable[[], int], prepare: Callable[[], None] | None = None) -> int:
     """Run ``main`` as this rank should: rank 0 runs it, the others :func:`serve` until released.
 
+    ``prepare`` runs first on every rank of an MPI run (the collective initialisation of the
+    solver library, the registration of its commands: :func:`fdmm.linalg.petsc_ranks.initialise`).
     Returns ``main``'s exit status on rank 0 and 0 on the others. Rank 0 releases the other
     ranks however ``main`` ends; an exception escaping ``main`` on rank 0 aborts every rank after
     printing it, since a waiting rank may be inside a collective operation.
     """
     if launched_size() <= 1:
         return main()
-    _initialise_petsc()
+    if prepare is not None:
+        prepare()
     if rank() != 0:
         return serve()
     try:

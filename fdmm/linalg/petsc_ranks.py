@@ -40,6 +40,21 @@ def import_petsc() -> Any:
     return PETSc
 
 
+def initialise() -> None:
+    """Initialise PETSc on every rank of an MPI run (collective) with this module's commands registered.
+
+    Raises
+    ------
+    RuntimeError
+        petsc4py is not importable although several ranks were started.
+    """
+    try:
+        import_petsc()
+    except ImportError as exc:
+        raise RuntimeError(f"fdmm was started with {parallel.launched_size()} MPI ranks but petsc4py is not "
+                           f"importable ({exc}); install the MPI extra: pip install 'fdmm[mpi]' (Python >= 3.12)") from exc
+
+
 def probe() -> str | None:
     """``None`` when petsc4py imports with MUMPS, else why not."""
     try:
