@@ -101,7 +101,11 @@ class Disk:
     def failed(self, name: str) -> None:
         self.hits.append(name)
         if self.stall is not None:
-            Path(self.stall).write_text(name)
+            # written whole, then renamed: the parent polls for the flag and reads it at once, and a
+            # plain write_text let it see the file created but still empty (a rare CI failure)
+            tmp = Path(f"{self.stall}.part")
+            tmp.write_text(name)
+            os.replace(tmp, self.stall)
             time.sleep(120)  # killed here
         self.full = self.stays_full
 
