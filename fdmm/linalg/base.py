@@ -446,7 +446,7 @@ class DirectSolver:
             raise SolverError("apply_inverse() called before a successful factorize()")
         b = _check_rhs(b, self._A.shape[0])
         self.counts["solve"] += 1
-        return self._solve(b)
+        return self._correct(b)
 
     def set_structure(self, velocity: np.ndarray, near_null: np.ndarray | None = None,
                       null: np.ndarray | None = None) -> None:
@@ -553,6 +553,10 @@ class DirectSolver:
 
     def _solve(self, b: np.ndarray) -> np.ndarray:
         raise NotImplementedError
+
+    def _correct(self, b: np.ndarray) -> np.ndarray:
+        """One application for :meth:`apply_inverse` (an iterative backend may solve it more loosely)."""
+        return self._solve(b)
 
     def _residual_hint(self) -> str:
         return ""

@@ -136,29 +136,32 @@ class PetscSolver(DirectSolver):
         split = self._split(A)
         self._sid = next(_ids)
         for dest in range(1, len(self._rows)):
-            r0, r1 = self._rows[dest]
-            arrays = [A.indptr[r0:r1 + 1] - A.indptr[r0], A.indices[A.indptr[r0]:A.indptr[r1]],
-                      A.data[A.indptr[r0]:A.indptr[r1]]]
-            meta = None
-            if split is not None:
-                arrays += [split["velocity"][r0:r1].astype(np.uint8), self._schur_part(split, r0, r1)]
-                meta = {"flip": split["flip"], "near_null": split["near_null"] is not None,
-                        "null": split["null"] is not None}
-                if split["near_null"] is not None:
-                    arrays.append(split["near_null"][:, r0:r1])
-                if split["null"] is not None:
-                    arrays.append(split["null"][r0:r1])
-            post(dest, "petsc.setup", {"id": self._sid, "settings": self.settings, "n": n, "rows": (r0, r1),
-                                        "split": meta}, arrays)
-        r0, r1 = self._rows[0]
-        csr = (A.indptr[r0:r1 + 1] - A.indptr[r0], A.indices[A.indptr[r0]:A.indptr[r1]],
-               A.data[A.indptr[r0]:A.indptr[r1]])
-        mine = None if split is None else {
-            "flip": split["flip"], "velocity": split["velocity"][r0:r1], "schur": self._schur_part(split, r0, r1),
-            "near_null": None if split["near_null"] is None else split["near_null"][:, r0:r1],
-            "null": None if split["null"] is None else split["null"][r0:r1]}
-        last = self._collective(lambda: setup_part(self._sid, self.settings, n, (r0, r1), csr, mine), "factorisation")
+            csr, part = self._rows_of(A, split, *self._rows[dest])
+            arrays, meta = list(csr), None
+            if part is not None:  # the receiver rebuilds the dict from meta's flags (serve_setup)
+                arrays += [part["velocity"].astype(np.uint8), part["schur"]]
+                arrays += [part[k] for k in ("near_null", "null") if part[k] is not None]
+                meta = {"flip": part["flip"], "near_null": part["near_null"] is not None,
+                        "null": part["null"] is not None}
+            post(dest, "petsc.setup", {"id": self._sid, "settings": self.settings, "n": n,
+                                        "rows": self._rows[dest], "split": meta}, arrays)
+        csr, mine = self._rows_of(A, split, *self._rows[0])
+        last = self._collective(lambda: setup_part(self._sid, self.settings, n, self._rows[0], csr, mine),
+                                "factorisation")
         self._finish_factor(time.perf_counter() - t0, last, analysed=True)
+
+    @classmethod
+    def _rows_of(cls, A: sp.csr_matrix, split: dict[str, Any] | None, r0: int,
+                 r1: int) -> tuple[tuple[np.ndarray, ...], dict[str, Any] | None]:
+        """Rows ``r0:r1`` of ``A`` (local row pointers, global columns, values) and of ``split``."""
+        lo, hi = A.indptr[r0], A.indptr[r1]
+        csr = (A.indptr[r0:r1 + 1] - lo, A.indices[lo:hi], A.data[lo:hi])
+        if split is None:
+            return csr, None
+        return csr, {"flip": split["flip"], "velocity": split["velocity"][r0:r1],
+                     "schur": cls._schur_part(split, r0, r1),
+                     "near_null": None if split["near_null"] is None else split["near_null"][:, r0:r1],
+                     "null": None if split["null"] is None else split["null"][r0:r1]}
 
     @staticmethod
     def _schur_part(split: dict[str, Any], r0: int, r1: int) -> np.ndarray:
@@ -316,14 +319,8 @@ class PetscIterativeSolver(PetscSolver):
             raise SolverError(f"{self.name}: null has {null.size} entries, velocity {velocity.size}")
         self._structure = {"velocity": velocity, "near_null": near, "null": null}
 
-    def apply_inverse(self, b: Any) -> np.ndarray:
-        """A correction to ``correction_rtol`` (see :meth:`DirectSolver.apply_inverse`)."""
-        from fdmm.linalg.base import _check_rhs
-
-        if self._A is None:
-            raise SolverError("apply_inverse() called before a successful factorize()")
-        b = _check_rhs(b, self._A.shape[0])
-        self.counts["solve"] += 1
+    def _correct(self, b: np.ndarray) -> np.ndarray:
+        """A correction to ``correction_rtol`` (:meth:`DirectSolver.apply_inverse`)."""
         return self._solve(b, self.correction_rtol)
 
 

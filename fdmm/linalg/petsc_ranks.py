@@ -119,11 +119,12 @@ class _Part:
         self.destroy()
         r0, r1 = rows
         indptr, indices, data = csr
+        #: The local pattern in PETSc's index type, cast once: the matrix's and every update's.
+        self.pattern = (indptr.astype(PETSc.IntType), indices.astype(PETSc.IntType))
         self.flip = -1.0 if split is not None and split["flip"] else 1.0
         m = r1 - r0
         self.mat = PETSc.Mat().createAIJ(size=((m, n), (m, n)), comm=self.world,
-                                         csr=(indptr.astype(PETSc.IntType), indices.astype(PETSc.IntType),
-                                              self.flip * data))
+                                         csr=(*self.pattern, self.flip * data))
         self.mat.assemble()
         prefix = f"{s['role']}_" if s["role"] else "fdmm_"
         opts = _Scoped(PETSc.Options())
@@ -210,7 +211,7 @@ class _Part:
 
     def update(self, data: np.ndarray) -> None:
         """New values in the same pattern: PETSc keeps the symbolic analysis (same non-zero state)."""
-        self.mat.setValuesCSR(self._indptr, self._indices, self.flip * data)
+        self.mat.setValuesCSR(*self.pattern, self.flip * data)
         self.mat.assemble()
         self.ksp.setOperators(self.mat)
         self._factor()
@@ -262,18 +263,6 @@ class _Part:
                               f"{'; ' + self._factor_error(int(self.ksp.getPC().getFailedReason())) if reason == -11 else ''}")
         return xv.array.copy()
 
-    @property
-    def _indptr(self) -> np.ndarray:
-        return self._csr_pattern[0]
-
-    @property
-    def _indices(self) -> np.ndarray:
-        return self._csr_pattern[1]
-
-    def keep_pattern(self, indptr: np.ndarray, indices: np.ndarray) -> None:
-        PETSc = self.PETSc
-        self._csr_pattern = (indptr.astype(PETSc.IntType), indices.astype(PETSc.IntType))
-
     def destroy(self) -> None:
         for obj in (self.ksp, self.mat, self.schur):
             if obj is not None:
@@ -293,7 +282,6 @@ def setup_part(sid: int, settings: dict[str, Any], n: int, rows: tuple[int, int]
     def action() -> dict[str, Any]:
         part = parts.get(sid) or _Part(settings)
         parts[sid] = part
-        part.keep_pattern(csr[0], csr[1])
         part.setup(n, rows, csr, split)
         return part.last
     return parallel.agree(action, (SolverError,))
