@@ -168,6 +168,10 @@ def serve() -> int:
             abort(exc)
 
 
+#: Seconds an aborting rank waits after printing its error, for the launcher to forward it.
+ABORT_GRACE_S = 0.5
+
+
 def abort(exc: BaseException) -> None:
     """Print ``fdmm (rank r): <error>`` (and the traceback with ``FDMM_DEBUG``) and abort every rank."""
     world = comm()
@@ -175,6 +179,9 @@ def abort(exc: BaseException) -> None:
     if os.environ.get("FDMM_DEBUG"):
         traceback.print_exception(exc)
     print(message, file=sys.stderr, flush=True)
+    # MPI_Abort makes the launcher kill every rank at once; MPICH's launcher then drops whatever
+    # it has not yet forwarded from the ranks' pipes (the message above, seen lost in 1 run of 4).
+    time.sleep(ABORT_GRACE_S)
     world.Abort(1)
 
 
