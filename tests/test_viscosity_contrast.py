@@ -99,6 +99,36 @@ def test_the_error_estimate_tracks_the_error(small_config, contrast):
     assert estimate is not None and estimate / 10 <= error <= 10 * estimate, (estimate, error)
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_refinement_stops_once_the_backward_error_is_at_rounding_level(small_config, backend, monkeypatch):
+    """Refinement beyond rounding level only moves the answer by noise and costs a solve a step."""
+    import fdmm.stokes
+    from fdmm import stokes_accuracy
+
+    model = Model(_block(small_config, 1e27, nodes=31))
+    f = model.grid_fields(model.marker_properties())
+    args = (f.eta_s, f.eta_n, f.rho_vx, f.rho_vy, model.config.physics.gravity)
+    # residual_tol 0: the residual can never reach it, so only the backward-error stop ends refinement
+    solver = StokesSolver(model.grid, model.config.velocity_bcs(0.0), backend=backend, residual_tol=0.0)
+    calls, seen = [], []
+    apply_inverse = solver.linear.apply_inverse
+    monkeypatch.setattr(solver.linear, "apply_inverse", lambda r: calls.append(1) or apply_inverse(r))
+
+    def refine(linear, system, sc, x, residual_tol):
+        seen.append((system, stokes_accuracy.refine(linear, system, sc, x, residual_tol)))
+        return seen[-1][1]
+
+    monkeypatch.setattr(fdmm.stokes, "refine", refine)
+    sol = solver.solve(*args)
+    system, done = seen[-1]
+    A, b = system.matrix, system.rhs
+    omega = stokes_accuracy._backward_error(abs(A), done.x, b, A @ done.x - b)
+    assert omega <= stokes_accuracy.ROUNDING_BACKWARD_ERROR
+    # one correction is always computed (the estimate); after that, none that is thrown away
+    assert len(calls) == max(1, sol.info["refinements"]) < stokes_accuracy.MAX_STEPS, (sol.info, len(calls))
+    assert sol.info["error_estimate"] is not None
+
+
 @pytest.mark.skipif("pardiso" not in BACKENDS, reason="PARDISO is not installed")
 def test_pardiso_retries_with_stricter_pivoting_and_gives_it_up_at_a_checkpoint():
     """At 51 x 51 and a 1e9 contrast PARDISO perturbs 3 pivots at 1e-6 (velocity error 5e-2); 1e-8 solves it."""
