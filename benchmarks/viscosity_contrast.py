@@ -9,7 +9,8 @@ For every backend, grid size and block-to-mantle viscosity contrast (mantle 1e21
   SuperLU factorisation, with the reference's own accuracy in brackets; "-" where that refinement
   does not converge (the system is beyond double precision there: no reference exists);
 - ``ok``: whether the solve met the default tolerance (``solver.tolerance = 1e-5``), or why not:
-  the estimate missed it, or the backend's own checks refused the factorisation.
+  the estimate missed it, the backend's own checks refused the factorisation, or the model refused
+  the viscosity span before solving (beyond 1/eps).
 
 Run: ``python benchmarks/viscosity_contrast.py [--sizes 51 101 201] [--contrasts 1e6 1e9 ...]``
 """
@@ -23,6 +24,7 @@ import numpy as np
 
 from fdmm import linalg
 from fdmm.config import load_model
+from fdmm.materials import ViscosityRangeError
 from fdmm.stepping import Model
 from fdmm.stokes import StokesSolveError, StokesSolver
 
@@ -54,7 +56,11 @@ def one(nodes: int, contrast: float, backends: list[str]) -> list[str]:
     cfg = load_model("falling-block", overrides=[f"domain.nx={nodes}", f"domain.ny={nodes}", "markers.per_cell=9",
                                                  f"materials.block.viscosity={1e21 * contrast}"])
     m = Model(cfg)
-    f = m.grid_fields(m.marker_properties())
+    try:
+        props = m.marker_properties()
+    except ViscosityRangeError:  # beyond 1/eps the model refuses before any solve
+        return [f"| {backend} | {nodes} | {contrast:.0e} | - | - | no (span refused) |" for backend in backends]
+    f = m.grid_fields(props)
     args = (f.eta_s, f.eta_n, f.rho_vx, f.rho_vy, cfg.physics.gravity)
     system = m.stokes.assembler.assemble(*args)
     ref, accuracy = reference(system)
