@@ -20,7 +20,7 @@ import signal
 import sys
 from pathlib import Path
 
-from fdmm import __version__
+from fdmm import __version__, threads
 
 
 class CLIError(Exception):
@@ -96,6 +96,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     names = args.case or cases.available()
     for n in names:
         cases.get(n)  # unknown names fail before any work
+    threads.configure((args.nx - 1) * ((args.ny or args.nx) - 1))
     results = []
     for name in names:
         case = cases.get(name)
@@ -308,6 +309,7 @@ def _add_verify(sub) -> None:
     v.add_argument("--averaging", default="harmonic", choices=["arithmetic", "harmonic", "geometric"],
                    help="viscosity averaging from markers (default harmonic)")
     v.add_argument("--backend", default="auto", help="linear solver backend (default: fastest installed)")
+    _add_threads(v)
     v.add_argument("--json", action="store_true", help="print one JSON object (a list for several cases)")
     v.add_argument("--out", default="out", help="folder for the figures (default: out)")
     v.add_argument("--no-figures", action="store_true", help="do not write figures")
@@ -333,7 +335,14 @@ def _add_run(sub) -> None:
     r.add_argument("--overwrite", action="store_true",
                    help="replace another run's outputs in the output folder (default: refuse the folder)")
     r.add_argument("--list", action="store_true", help="list the built-in models and exit")
+    _add_threads(r)
     r.set_defaults(func=_cmd_run)
+
+
+def _add_threads(parser) -> None:
+    parser.add_argument("--threads", type=_count(1), default=None,
+                        help="threads of the marker kernels and the solver (default: 1 on small grids, else one "
+                             "per core; FDMM_THREADS sets it too; docs/performance.md)")
 
 
 def _add_crosscheck(sub) -> None:
@@ -423,6 +432,7 @@ def _main(argv: list[str] | None) -> int:
         parser.print_help()
         return 2
     try:
+        threads.request(getattr(args, "threads", None))
         if args.command == "run":  # every field and solution is checked for non-finite values, which raise
             with _np_errstate():
                 return args.func(args)

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from fdmm import interpolators
-from fdmm import subgrid
+from fdmm import subgrid, threads
 from fdmm.advection import MarkerAdvector, courant_dt
 from fdmm.config import ModelConfig, initial_temperature, layout_phase
 from fdmm.config.evaluated import check_layout_predicates, check_temperature_boundary, check_velocity_boundary
@@ -123,6 +123,8 @@ class Model:
         self.config = config
         check_fits(config, markers)  # refuse a model too large for memory before allocating it
         self.grid = config.grid()
+        #: The numba and MKL thread counts this model set (by its size unless asked; :mod:`fdmm.threads`).
+        self.threads = threads.configure((self.grid.nx - 1) * (self.grid.ny - 1))
         self.materials = MaterialTable.from_config(config)
         self.interpolator = interpolators.create(config.interpolator.name, dict(config.interpolator.params))
         self.averaging = config.interpolator.viscosity_averaging

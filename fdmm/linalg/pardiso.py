@@ -125,6 +125,7 @@ class PardisoSolver(DirectSolver):
         if reason is not None:
             raise SolverError(f"pardiso backend unavailable: {reason}")
         lib, _ = load_mkl()
+        self._lib = lib
         pint = ctypes.POINTER(ctypes.c_int32)
         self._fn, init = pardiso_functions(lib)
 
@@ -165,6 +166,7 @@ class PardisoSolver(DirectSolver):
         self._ja: np.ndarray | None = None
         self._gather: np.ndarray | None = None  # A.data index of each upper entry
         self._analysed = False
+        self._threads_analysed = 0
         self._factored = False
         self._pp_analysed = 0
         self._reused_analysis = False
@@ -289,6 +291,7 @@ class PardisoSolver(DirectSolver):
         finally:
             self._iparm[26] = 0
         self._analysed = True
+        self._threads_analysed = mkl_max_threads(self._lib)
         self.timings["analyse"] = time.perf_counter() - t0
         self.counts["analyse"] += 1
         self._numeric()
@@ -298,6 +301,15 @@ class PardisoSolver(DirectSolver):
     def _refactorize(self, A: sp.csr_matrix) -> None:
         if not self._analysed:
             self._factorize(A)
+            return
+        threads = mkl_max_threads(self._lib)
+        if threads < self._threads_analysed:
+            # A numerical factorisation on fewer threads than the analysis was made for crashes
+            # MKL (a segmentation fault, seen with oneMKL 2025 going from 2 threads to 1).
+            logger.info("pardiso: %d MKL thread(s) now, %d at the analysis: redoing the analysis",
+                        threads, self._threads_analysed)
+            self._factorize(A)
+            self.counts["reanalyse"] = self.counts.get("reanalyse", 0) + 1
             return
         t0 = time.perf_counter()
         self._set_values(A)
