@@ -22,6 +22,7 @@ import numba as nb
 import numpy as np
 
 from fdmm.grid import Grid
+from fdmm.kernels import parallel_njit
 
 #: Time-integration schemes for marker advection.
 SCHEMES: tuple[str, ...] = ("rk4", "rk2", "euler")
@@ -57,13 +58,13 @@ def _velocity(vx, vy, g, x, y):
             _bilinear(vy, x0 + 0.5 * dx, y0, dx, dy, nxy, nyy, x, y))
 
 
-@nb.njit(parallel=True, cache=True)
+@parallel_njit()
 def _velocity_kernel(x, y, vx, vy, g, out_u, out_v):
     for i in nb.prange(x.size):
         out_u[i], out_v[i] = _velocity(vx, vy, g, x[i], y[i])
 
 
-@nb.njit(parallel=True, cache=True)
+@parallel_njit()
 def _advect_euler(x, y, vx, vy, g, dt):
     for i in nb.prange(x.size):
         u1, v1 = _velocity(vx, vy, g, x[i], y[i])
@@ -71,26 +72,36 @@ def _advect_euler(x, y, vx, vy, g, dt):
         y[i] += dt * v1
 
 
-@nb.njit(parallel=True, cache=True)
+@parallel_njit()
 def _advect_rk2(x, y, vx, vy, g, dt):
     for i in nb.prange(x.size):
         xa, ya = x[i], y[i]
-        u1, v1 = _velocity(vx, vy, g, xa, ya)
-        u2, v2 = _velocity(vx, vy, g, xa + 0.5 * dt * u1, ya + 0.5 * dt * v1)
-        x[i] = xa + dt * u2
-        y[i] = ya + dt * v2
+        xs, ys = xa, ya
+        for s in range(2):  # one inlined velocity evaluation per stage loop: a quarter of the compile time
+            u, v = _velocity(vx, vy, g, xs, ys)
+            xs, ys = xa + 0.5 * dt * u, ya + 0.5 * dt * v
+        x[i] = xa + dt * u
+        y[i] = ya + dt * v
 
 
-@nb.njit(parallel=True, cache=True)
+@parallel_njit()
 def _advect_rk4(x, y, vx, vy, g, dt):
+    # The stages as a loop around one inlined velocity evaluation, with the sums in the order of
+    # x + dt (u1 + 2 u2 + 2 u3 + u4) / 6 (the same bits): written out, the four inlined copies took
+    # 7.4 s to compile, a third of a first run's wall time; the loop takes 2 s.
     for i in nb.prange(x.size):
         xa, ya = x[i], y[i]
-        u1, v1 = _velocity(vx, vy, g, xa, ya)
-        u2, v2 = _velocity(vx, vy, g, xa + 0.5 * dt * u1, ya + 0.5 * dt * v1)
-        u3, v3 = _velocity(vx, vy, g, xa + 0.5 * dt * u2, ya + 0.5 * dt * v2)
-        u4, v4 = _velocity(vx, vy, g, xa + dt * u3, ya + dt * v3)
-        x[i] = xa + dt * (u1 + 2.0 * u2 + 2.0 * u3 + u4) / 6.0
-        y[i] = ya + dt * (v1 + 2.0 * v2 + 2.0 * v3 + v4) / 6.0
+        xs, ys = xa, ya
+        sx = sy = 0.0
+        for s in range(4):
+            u, v = _velocity(vx, vy, g, xs, ys)
+            b = 1.0 if s == 0 or s == 3 else 2.0
+            sx += b * u
+            sy += b * v
+            c = 0.5 if s < 2 else 1.0
+            xs, ys = xa + c * dt * u, ya + c * dt * v
+        x[i] = xa + dt * sx / 6.0
+        y[i] = ya + dt * sy / 6.0
 
 
 #: The kernel of each scheme (one specialised loop each: no branching on the scheme per marker).

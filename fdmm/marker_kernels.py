@@ -10,8 +10,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from fdmm.kernels import parallel_njit
 
-@njit(parallel=True, cache=True)
+
+@parallel_njit()
 def bin_markers(x, y, x0, y0, inv_bdx, inv_bdy, nbx, nby, cell):
     """Index cell ``by * nbx + bx`` of every marker into ``cell``; returns the non-finite count.
 
@@ -44,7 +46,7 @@ def bin_markers(x, y, x0, y0, inv_bdx, inv_bdy, nbx, nby, cell):
     return bad
 
 
-@njit(parallel=True, cache=True)
+@parallel_njit()
 def counting_sort(cell, nbins, nchunks, order, cell_start):
     """Stable O(N) counting sort of markers by ``cell``.
 
@@ -78,14 +80,14 @@ def counting_sort(cell, nbins, nchunks, order, cell_start):
             counts[c, b] += 1
 
 
-@njit(parallel=True, cache=True)
+@parallel_njit()
 def take(src, order, dst):
     """``dst[k] = src[order[k]]`` (a parallel gather)."""
     for k in prange(order.size):
         dst[k] = src[order[k]]
 
 
-@njit(parallel=True, cache=True)
+@parallel_njit()
 def fill_sorted_cells(cell_start, cell):
     """Write the index cell of every sorted position (markers already in cell order)."""
     for b in prange(cell_start.size - 1):
@@ -93,7 +95,7 @@ def fill_sorted_cells(cell_start, cell):
             cell[k] = b
 
 
-@njit(parallel=True, cache=True)
+@parallel_njit()
 def check_index(x, y, order, identity, x0, y0, inv_bdx, inv_bdy, nbx, nby, cell_start, cell):
     """Number of sorted slots whose marker is not (or no longer) in that slot's index cell."""
     bad = 0
@@ -112,7 +114,7 @@ def check_index(x, y, order, identity, x0, y0, inv_bdx, inv_bdy, nbx, nby, cell_
     return bad
 
 
-@njit(parallel=True, cache=True)
+@parallel_njit()
 def seed_lattice(x, y, ncx, k, x0, y0, dx, dy):
     """Place ``k x k`` markers per cell; on entry ``x, y`` hold the offsets inside each sub-cell."""
     kk = k * k
@@ -128,7 +130,7 @@ def seed_lattice(x, y, ncx, k, x0, y0, dx, dy):
         y[i] = y0 + (cy + (sy + y[i]) * inv_k) * dy
 
 
-@njit(parallel=True, cache=True)
+@parallel_njit()
 def seed_uniform(x, y, ncx, per_cell, x0, y0, dx, dy):
     """Place ``per_cell`` markers per cell; on entry ``x, y`` hold uniform offsets in [0, 1)."""
     for i in prange(x.size):

@@ -23,6 +23,7 @@ import numba as nb
 import numpy as np
 
 from fdmm.grid import Grid
+from fdmm.kernels import parallel_njit
 from fdmm.markers import Markers
 
 #: Rules for markers that leave the domain.
@@ -46,7 +47,7 @@ class PopulationReport:
         return self.removed_outside + self.removed_crowded
 
 
-@nb.njit(parallel=True, cache=True)
+@parallel_njit()
 def _nearest_source(xq, yq, cq_ix, cq_iy, x, y, order, cell_start, ncx, ncy, out):
     """For each query point, the index of the nearest marker, searching rings of cells outward.
 

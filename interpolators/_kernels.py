@@ -9,7 +9,7 @@ Two kinds live here:
   :func:`sph_to_markers_4x4_separable` forms) take the kernel profile as a function of
   ``q^2`` (``shape2``; the Gaussian then needs no square root).
   :func:`sph_entry_points` wraps them, for one scheme's profile, in the scheme's three
-  ``@njit(parallel=True, cache=True)`` entry points, so numba inlines the loop *and*
+  ``@parallel_njit()`` entry points, so numba inlines the loop *and*
   the kernel into one specialised, cacheable function per scheme and direction.
 
 The profile handed to :func:`sph_entry_points` must be a plain Python function made
@@ -41,6 +41,8 @@ from typing import Any, Callable, NamedTuple
 import numpy as np
 from numba import njit, prange
 from numba.extending import register_jitable
+
+from fdmm.kernels import parallel_njit
 
 #: Fast-math flags of the interpolation loops: reassociation lets LLVM vectorise the weighted
 #: sums (results change at round-off level only); no ``nnan``/``ninf``, so NaN marks empty support.
@@ -371,27 +373,27 @@ def sph_entry_points(profile: Callable[[float], float], stencil_4x4: str = "bloc
     else:
         raise ValueError(f"unknown profile argument {argument!r}; allowed: 'q', 'q2'")
 
-    @njit(parallel=True, cache=True, fastmath=FASTMATH)
+    @parallel_njit(fastmath=FASTMATH)
     def to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, radius, rbx, rby, inv_h2, fx, fy,
                 out, wsum):
         sph_to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, radius, rbx, rby, inv_h2,
                     shape2, fx, fy, out, wsum)
 
-    @njit(parallel=True, cache=True, fastmath=FASTMATH)
+    @parallel_njit(fastmath=FASTMATH)
     def to_markers(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, out):
         sph_to_markers(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, shape2, out)
 
     # One definition per loop form: a closure over the chosen template (a dispatcher) would not cache.
     if stencil_4x4 == "block":
-        @njit(parallel=True, cache=True, fastmath=FASTMATH)
+        @parallel_njit(fastmath=FASTMATH)
         def to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, out):
             sph_to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, shape2, out)
     elif stencil_4x4 == "rows":
-        @njit(parallel=True, cache=True, fastmath=FASTMATH)
+        @parallel_njit(fastmath=FASTMATH)
         def to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, out):
             sph_to_markers_4x4_rows(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, shape2, out)
     elif stencil_4x4 == "separable":
-        @njit(parallel=True, cache=True, fastmath=FASTMATH)
+        @parallel_njit(fastmath=FASTMATH)
         def to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, out):
             sph_to_markers_4x4_separable(field, xp, yp, inv_dx, inv_dy, xm, ym, radius, inv_h2, shape2, out)
     else:
@@ -402,7 +404,7 @@ def sph_entry_points(profile: Callable[[float], float], stencil_4x4: str = "bloc
 # ----------------------------------------------------------------------------
 # ordinary helpers
 # ----------------------------------------------------------------------------
-@njit(parallel=True, cache=True, fastmath={"reassoc"})
+@parallel_njit(fastmath={"reassoc"})
 def nonfinite_probe(v):
     """0.0 if every entry of ``v`` is finite, NaN otherwise (one vectorised pass: ``sum(v * 0)``)."""
     s = 0.0
@@ -411,14 +413,14 @@ def nonfinite_probe(v):
     return s
 
 
-@njit(parallel=True, cache=True)
+@parallel_njit()
 def take(src, order, dst):
     """``dst[k] = src[order[k]]``."""
     for k in prange(order.size):
         dst[k] = src[order[k]]
 
 
-@njit(parallel=True, cache=True)
+@parallel_njit()
 def count_nan(a):
     """Number of NaN entries of a 1-D array."""
     n = 0

@@ -31,6 +31,7 @@ from fdmm.interpolators import register
 from fdmm.interpolators._kernels import FASTMATH, block_range
 from fdmm.interpolators.base import Interpolator, lattice
 from fdmm.interpolators.parameters import InterpolatorParameters
+from fdmm.kernels import parallel_njit
 
 
 @njit(inline="always")
@@ -47,7 +48,7 @@ def _half_width(p, lo, hi, inv_d, hw, symmetric):
     return hw
 
 
-@njit(parallel=True, cache=True, fastmath=FASTMATH)
+@parallel_njit(fastmath=FASTMATH)
 def _to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, rbx, rby, inv_dx, inv_dy, hw,
              symmetric, x0, x1, y0, y1, out, wsum):
     """Bilinear-weighted averages at every point over the markers within ``hw`` cells (closed interval).
@@ -82,7 +83,7 @@ def _to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, rbx, 
             out[j, i] = swv / sw if sw > 0.0 else 0.0
 
 
-@njit(parallel=True, cache=True, fastmath=FASTMATH)
+@parallel_njit(fastmath=FASTMATH)
 def _to_markers(field, x0, y0, inv_dx, inv_dy, xm, ym, out):
     """Bilinear interpolation of ``field`` (points ``x0 + i dx, y0 + j dy``) at the markers."""
     npy, npx = field.shape

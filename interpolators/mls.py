@@ -47,6 +47,7 @@ from fdmm.interpolators._kernels import FASTMATH, block4_start, block_range, poi
 from fdmm.interpolators.base import Interpolator, lattice
 from fdmm.interpolators.errors import ParameterError
 from fdmm.interpolators.parameters import InterpolatorParameters
+from fdmm.kernels import parallel_njit
 
 
 @njit(inline="always")
@@ -84,7 +85,7 @@ def _solve(sw, sx, sy, sxx, sxy, syy, sv, sxv, syv, v_ref, max_condition, positi
     return value, 0
 
 
-@njit(parallel=True, cache=True, fastmath=FASTMATH)
+@parallel_njit(fastmath=FASTMATH)
 def _to_grid(xs, ys, vs, cell_start, nbx, nby, refine, xp, yp, offx, offy, radius, rbx, rby,
              max_condition, positive_only, out, wsum, status):
     """MLS value at every point of a location; ``status`` 0 MLS, 1/2 Shepard fallback, 3 empty."""
@@ -206,7 +207,7 @@ def _axis_moments(points, lo, hi, c, inv_r):
     return s0, mean, var / s0
 
 
-@njit(parallel=True, cache=True, fastmath=FASTMATH)
+@parallel_njit(fastmath=FASTMATH)
 def _to_markers(field, xp, yp, inv_dx, inv_dy, xm, ym, rx, ry, max_condition, out):
     """MLS fit over the grid points within ``rx`` (along x) and ``ry`` (along y) of each marker.
 
@@ -298,7 +299,7 @@ def _mls_row(f0, f1, f2, f3, v_ref, P0, P1, P2, P3, p0, p1, p2, p3, q, D):
     return q * ((P0 * f0 + P1 * f1) + (P2 * f2 + P3 * f3)) + D * ((p0 * f0 + p1 * f1) + (p2 * f2 + p3 * f3))
 
 
-@njit(parallel=True, cache=True, fastmath=FASTMATH)
+@parallel_njit(fastmath=FASTMATH)
 def _to_markers_4x4(field, xp, yp, inv_dx, inv_dy, xm, ym, rx, ry, max_condition, out):
     """As :func:`_to_markers` for ``rx <= 2 dx``, ``ry <= 2 dy`` and 4 x 4 points or more: a fixed 4 x 4 stencil.
 
