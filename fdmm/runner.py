@@ -198,6 +198,7 @@ class Runner:
         self._saved_step = model.step  # the state a checkpoint or the model file already holds
         self._checkpoint_failed = False  # a checkpoint write failed: not retried (_checkpoint_after_failed_write)
         self._unrecorded: dict | None = None
+        self._plotter = None  # fdmm.plotting.SnapshotPlotter, made at the first PNG
         try:
             _remove_stale_temporaries(self.out)
             write_text(self.out / "model.toml", model.config.to_toml())
@@ -284,10 +285,12 @@ class Runner:
                            metadata=metadata([*node_fields, *cell_fields], GRID_ARRAY_UNITS, self.si))
             self.pvd["fields"].add(t, self.out / name)
         if cfg.png:
-            from fdmm.plotting import plot_snapshot
+            from fdmm.plotting import SnapshotPlotter, snapshot_frame
 
-            plot_snapshot(self.out / f"snapshot_{step:06d}.png", m, nodes, centres, t,
-                          max_markers=cfg.markers_in_png)
+            if self._plotter is None:  # one figure for the run's snapshots: laid out once, then updated
+                self._plotter = SnapshotPlotter()
+            self._plotter.plot(self.out / f"snapshot_{step:06d}.png",
+                               snapshot_frame(m, nodes, centres, t, max_markers=cfg.markers_in_png))
 
     def _write_diagnostics(self) -> None:
         write_csv(self.out / "diagnostics.csv", self.rows, DIAGNOSTIC_COLUMNS, units_line(DIAGNOSTIC_COLUMNS, self.si))
