@@ -8,14 +8,18 @@ then times the next steps phase by phase, for ``mic`` and ``sph-cubic``. A therm
 * all marker work (properties, to_grid of every field, to_markers, advection, population
   control) below the Stokes solve at 1 million markers with ``mic``, and below twice it
   with ``sph-cubic``;
-* the energy solve below 25% of the Stokes solve (thermal models).
+* the energy solve below 25% of the Stokes solve (thermal models);
+* the whole step (``Model.advance``, outputs off) at most 1.5x one refactorisation + solve of the
+  step's own Stokes matrix, timed in the same run with the model's own factorisation (1.8x with
+  ``--thermal``; 1.3x at 401 x 401 nodes).
 
-Run: ``python benchmarks/step.py [--markers 25 100] [--schemes mic sph-cubic] [--steps 2]``
+Run: ``python benchmarks/step.py [--markers 25 100] [--schemes mic sph-cubic] [--steps 2] [--nodes 201]``
 """
 
 from __future__ import annotations
 
 import argparse
+import time
 
 from fdmm.config import load_model
 from fdmm.stepping import Model
@@ -35,8 +39,32 @@ def measure(scheme: str, per_cell: int, n: int, steps: int, thermal: bool):
     raw["interpolator"] = {"name": scheme, "viscosity_averaging": "arithmetic"}
     model = Model(load_model(raw))
     model.advance()  # warm-up: JIT compilation and the solver's symbolic analysis
-    rows = [model.advance().row for _ in range(steps)]
-    return len(model.markers), {k: min(r[k] for r in rows) for k in rows[0] if k.startswith("t_")}
+    rows, walls = [], []
+    for _ in range(steps):
+        t = time.perf_counter()
+        result = model.advance()
+        walls.append(time.perf_counter() - t)
+        rows.append(result.row)
+    phases = {k: min(r[k] for r in rows) for k in rows[0] if k.startswith("t_")}
+    phases["step"] = min(walls)
+    phases["refactor_solve"] = refactor_and_solve(model, result.fields, steps)
+    return len(model.markers), phases
+
+
+def refactor_and_solve(model: Model, fields, repeat: int) -> float:
+    """Best time of one refactorisation + one solve of the step's own (equilibrated) Stokes matrix,
+    with the model's own backend and analysis: the least any step with a direct solve can cost."""
+    system = model.stokes.assembler.assemble(fields.eta_s, fields.eta_n, fields.rho_vx, fields.rho_vy,
+                                             model.config.physics.gravity, fields.fx, fields.fy)
+    As, sc = system.equilibrated()
+    linear, b = model.stokes.linear, sc * system.rhs
+    best = float("inf")
+    for _ in range(max(repeat, 2)):
+        t = time.perf_counter()
+        linear.refactorize(As)
+        linear.solve(b)
+        best = min(best, time.perf_counter() - t)
+    return best
 
 
 def main() -> None:
@@ -47,10 +75,11 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=2)
     ap.add_argument("--thermal", action="store_true", help="solve the energy equation too")
     args = ap.parse_args()
-    cols = ["t_properties", "t_to_grid", "t_solve", "t_energy", "t_to_markers", "t_advect", "t_population"]
+    cols = ["t_properties", "t_to_grid", "t_solve", "t_energy", "t_to_markers", "t_advect", "t_population", "step",
+            "refactor_solve"]
     print(f"{args.nodes} x {args.nodes} nodes, falling-block-1e27{' + energy' if args.thermal else ''}, "
           f"best of {args.steps} steps after a warm-up (seconds)")
-    print(f"{'scheme':<10} {'markers':>9} " + " ".join(f"{c[2:]:>11}" for c in cols)
+    print(f"{'scheme':<10} {'markers':>9} " + " ".join(f"{c.removeprefix('t_'):>11}" for c in cols)
           + f" {'marker work':>12} {'marker/solve':>13}")
     results = {}
     for per_cell in args.markers:
@@ -68,6 +97,11 @@ def main() -> None:
             r = work / t["t_solve"]
             print(f"  {scheme} marker work / Stokes solve at {nm / 1e6:.1f}M markers: {r:.2f} -> "
                   f"{'PASS' if r < limit else 'FAIL'} (< {limit:g})")
+    limit = 1.8 if args.thermal else (1.3 if args.nodes >= 401 else 1.5)
+    for (scheme, pc), (nm, t, _) in results.items():
+        r = t["step"] / t["refactor_solve"]
+        print(f"  whole step / (refactorisation + solve) ({scheme}, {nm / 1e6:.1f}M): {t['step']:.3f} / "
+              f"{t['refactor_solve']:.3f} s = {r:.2f} -> {'PASS' if r <= limit else 'FAIL'} (<= {limit:g})")
     if args.thermal:
         for (scheme, pc), (nm, t, _) in results.items():
             r = t["t_energy"] / t["t_solve"]
