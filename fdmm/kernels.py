@@ -40,6 +40,9 @@ class ParallelKernel:
     """
 
     def __init__(self, func: Callable, options: dict[str, Any]):
+        # nogil: the kernels touch no Python object, and a run's output thread (fdmm.output_writer)
+        # may then encode and compress while they compute
+        options = {"nogil": True, **options}
         self.parallel = numba.njit(parallel=True, cache=True, **options)(func)
         # numpy's error model, as inside the parallel version's loops: a division by zero gives inf or
         # nan (which the callers check for) instead of raising ZeroDivisionError

@@ -223,3 +223,4 @@ def plot_snapshot(path: str | os.PathLike, model, nodes: dict, centres: dict, ti
                   max_markers: int = 20000) -> None:
     """One snapshot on a figure of its own (:func:`snapshot_frame`, :class:`SnapshotPlotter`)."""
     SnapshotPlotter().plot(path, snapshot_frame(model, nodes, centres, time, max_markers))
+

@@ -30,6 +30,7 @@ numbers and vrms have stopped changing
 from __future__ import annotations
 
 import contextlib
+import functools
 import re
 import signal
 import sys
@@ -43,6 +44,7 @@ from fdmm.checkpoint import CheckpointError, checkpoint_name, load_checkpoint, s
 from fdmm.fields import written_arrays
 from fdmm.config import load_model
 from fdmm.io import write_text
+from fdmm.output_writer import BackgroundWriter
 from fdmm.output_units import (GRID_ARRAY_UNITS, MARKER_ARRAY_UNITS, NONLINEAR_UNITS, SURFACE_ARRAY_UNITS, metadata,
                                units_line)
 from fdmm.output import (PVDCollection, append_csv_row, append_csv_rows, read_csv, write_csv, write_grid_vti,
@@ -69,6 +71,12 @@ class RunSummary:
     steady: bool = False
     reason: str = ""
     signal: int | None = None
+    wall_s: float = 0.0
+    """Seconds the run took (its steps, outputs and checkpoints)."""
+    output_s: float = 0.0
+    """Seconds of :attr:`wall_s` spent on outputs: preparing them and waiting for the background writer."""
+    writer_s: float = 0.0
+    """Seconds the background writer spent writing (:mod:`fdmm.output_writer`), mostly beside the steps."""
 
 
 #: The columns of ``nonlinear.csv`` (:meth:`fdmm.nonlinear.PicardResult.history`, with the step).
@@ -198,7 +206,9 @@ class Runner:
         self._saved_step = model.step  # the state a checkpoint or the model file already holds
         self._checkpoint_failed = False  # a checkpoint write failed: not retried (_checkpoint_after_failed_write)
         self._unrecorded: dict | None = None
-        self._plotter = None  # fdmm.plotting.SnapshotPlotter, made at the first PNG
+        self._plotter = None  # fdmm.plotting.SnapshotPlotter, made at the first PNG (used by the writer thread only)
+        self._writer = BackgroundWriter()
+        self._output_s = 0.0  # this run()'s seconds on outputs in the calling thread (RunSummary.output_s)
         try:
             _remove_stale_temporaries(self.out)
             write_text(self.out / "model.toml", model.config.to_toml())
@@ -255,11 +265,15 @@ class Runner:
     # --------------------------------------------------------------- outputs
     def _write_markers(self) -> None:
         m = self.model
-        name = f"markers_{m.step:06d}.vtp"
-        fields = {"id": m.markers.ids, **m.markers.fields}
-        write_markers_vtp(self.out / name, m.markers.x, m.markers.y, fields,
-                          metadata=metadata(fields, MARKER_ARRAY_UNITS, self.si))
-        self.pvd["markers"].add(m.time, self.out / name)
+        path, t = self.out / f"markers_{m.step:06d}.vtp", m.time
+        fields = {k: np.array(v) for k, v in {"id": m.markers.ids, **m.markers.fields}.items()}
+        x, y, meta = np.array(m.markers.x), np.array(m.markers.y), metadata(fields, MARKER_ARRAY_UNITS, self.si)
+
+        def job():
+            write_markers_vtp(path, x, y, fields, metadata=meta)
+            self.pvd["markers"].add(t, path)
+
+        self._writer.submit(job)
 
     def _write_surface(self) -> None:
         """The free surface at the current state (models with ``[free_surface]``): CSV and ParaView."""
@@ -267,30 +281,40 @@ class Runner:
         if fs is None:
             return
         s, m = fs.surface, self.model
-        vtp = write_surface(self.out, m.step, s.x, s.height, s.topography, m.time, m.config.output.paraview,
-                            metadata(["height", "topography"], SURFACE_ARRAY_UNITS, self.si))
-        if vtp is not None:
-            self.pvd["surface"].add(m.time, vtp)
+        args = (self.out, m.step, np.array(s.x), np.array(s.height), np.array(s.topography), m.time,
+                m.config.output.paraview, metadata(["height", "topography"], SURFACE_ARRAY_UNITS, self.si))
+
+        def job():
+            vtp = write_surface(*args)
+            if vtp is not None:
+                self.pvd["surface"].add(args[5], vtp)
+
+        self._writer.submit(job)
 
     def _write_fields(self, result: StepResult, step: int, t: float) -> None:
         m = self.model
         nodes, centres = output_fields(m, result)
         cfg = m.config.output
+        keep = written_arrays(cfg.fields) if cfg.paraview else ()  # [output] fields
+        node_fields = {k: np.array(v) for k, v in nodes.items() if k in keep}
+        cell_fields = {k: np.array(v) for k, v in centres.items() if k in keep}
+        meta = metadata([*node_fields, *cell_fields], GRID_ARRAY_UNITS, self.si)
+
+        def job():
+            path = self.out / f"fields_{step:06d}.vti"
+            write_grid_vti(path, m.grid, node_fields, cell_fields, metadata=meta)
+            self.pvd["fields"].add(t, path)
+
         if cfg.paraview:
-            name = f"fields_{step:06d}.vti"
-            keep = written_arrays(cfg.fields)  # [output] fields
-            node_fields = {k: v for k, v in nodes.items() if k in keep}
-            cell_fields = {k: v for k, v in centres.items() if k in keep}
-            write_grid_vti(self.out / name, m.grid, node_fields, cell_fields,
-                           metadata=metadata([*node_fields, *cell_fields], GRID_ARRAY_UNITS, self.si))
-            self.pvd["fields"].add(t, self.out / name)
+            self._writer.submit(job)
         if cfg.png:
             from fdmm.plotting import SnapshotPlotter, snapshot_frame
 
-            if self._plotter is None:  # one figure for the run's snapshots: laid out once, then updated
+            frame = snapshot_frame(m, nodes, centres, t, max_markers=cfg.markers_in_png)  # copies
+            path = self.out / f"snapshot_{step:06d}.png"
+            if self._plotter is None:  # one figure for the run's snapshots, laid out once, used by the writer
                 self._plotter = SnapshotPlotter()
-            self._plotter.plot(self.out / f"snapshot_{step:06d}.png",
-                               snapshot_frame(m, nodes, centres, t, max_markers=cfg.markers_in_png))
+            self._writer.submit(lambda: self._plotter.plot(path, frame))
 
     def _write_diagnostics(self) -> None:
         write_csv(self.out / "diagnostics.csv", self.rows, DIAGNOSTIC_COLUMNS, units_line(DIAGNOSTIC_COLUMNS, self.si))
@@ -299,7 +323,11 @@ class Runner:
                       units_line(NONLINEAR_COLUMNS, self.si, NONLINEAR_UNITS))
 
     def checkpoint(self) -> Path:
-        """Write ``checkpoint_<step>.npz`` now (and ``diagnostics.csv`` in full, atomically)."""
+        """Write ``checkpoint_<step>.npz`` now (and ``diagnostics.csv`` in full, atomically), once the
+        outputs queued before it are on disk (it lists them)."""
+        c = time.perf_counter()
+        self._writer.wait()
+        self._output_s += time.perf_counter() - c
         self._write_diagnostics()
         return self._save_checkpoint()
 
@@ -369,14 +397,21 @@ class Runner:
             raise ValueError("the run has no end: give time.steps or time.end_time (or --steps / --end-time)")
         if self._lock is None:  # a second run() of this runner: its folder, its outputs
             self._lock = claim(self.out, continuing=True)
+        start, self._output_s, busy = time.perf_counter(), 0.0, self._writer.busy_s
         try:
-            return self._loop(total, steps, end_time, quiet, progress)
+            summary = self._loop(total, steps, end_time, quiet, progress)
         except OSError:  # a failed write (a full disk): save what can be saved, then report the write's error
+            self._writer.close()  # the writes queued before the failure end first (theirs was raised, or none)
+            self._writer.discard()
             self._checkpoint_after_failed_write()
             raise
         finally:
+            self._writer.close()
             self._lock.close()
             self._lock = None
+        summary.wall_s, summary.output_s = time.perf_counter() - start, self._output_s
+        summary.writer_s = self._writer.busy_s - busy
+        return summary
 
     def _loop(self, total: int | None, steps: int | None, end_time: float | None, quiet: bool,
               progress: bool | None) -> RunSummary:
@@ -398,10 +433,14 @@ class Runner:
                     steady = self.steady.update(row)
                     row["steady_change"] = self.steady.change
                 self.rows.append(row)
-                append_csv_row(self.out / "diagnostics.csv", row, DIAGNOSTIC_COLUMNS)
+                # through the writer, after the step's outputs: one thread writes, in the order of the run,
+                # so the first write that fails is the one reported
+                self._writer.submit(functools.partial(append_csv_row, self.out / "diagnostics.csv", dict(row),
+                                                      DIAGNOSTIC_COLUMNS))
                 if self.model.iterates:
                     self.nonlinear_rows.extend(self._history)
-                    append_csv_rows(self.out / "nonlinear.csv", self._history, NONLINEAR_COLUMNS)
+                    self._writer.submit(functools.partial(append_csv_rows, self.out / "nonlinear.csv",
+                                                          list(self._history), NONLINEAR_COLUMNS))
                 if ocfg.checkpoint_every and m.step % ocfg.checkpoint_every == 0:
                     self.checkpoint()
                 if bar is not None:
@@ -414,10 +453,12 @@ class Runner:
                     break
             if getattr(self, "_last_output", None) != m.step:
                 # The final state: one more Stokes solve for its fields, outputs labelled with the final time.
+                c = time.perf_counter()
                 if ocfg.paraview:
                     self._write_markers()
                 self._write_surface()
                 self._write_fields(m.snapshot(), m.step, m.time)
+                self._output_s += time.perf_counter() - c
                 self._last_output = m.step
             last_ck = self.checkpoint()
             interrupted = interrupted or stop.requested
@@ -452,6 +493,8 @@ class Runner:
         step0, t0 = m.step, m.time
         write_now = step0 % max(int(m.config.output.every), 1) == 0  # outputs show the state at the step's start
         c = time.perf_counter()
+        if write_now:  # the outputs before the last ones are on disk now (or their error is raised here)
+            self._writer.start_batch()
         if write_now and m.config.output.paraview:
             self._write_markers()
         if write_now:
@@ -470,6 +513,7 @@ class Runner:
                 raise
             self._last_output = step0
         result.row["t_output"] = t_out + time.perf_counter() - c
+        self._output_s += result.row["t_output"]
         return result.row
 
     def _progress_bar(self, total: int | None, quiet: bool, progress: bool | None):
