@@ -183,7 +183,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
           f"checkpoint {summary.last_checkpoint.name if summary.last_checkpoint else '-'}")
     share = summary.output_s / summary.wall_s if summary.wall_s > 0 else 0.0
     print(f"run {summary.wall_s:.2f} s, of which outputs {summary.output_s:.2f} s ({share:.0%}; the background "
-          f"writer took {summary.writer_s:.2f} s beside the steps); {m.threads.describe()}")
+          f"writer took {summary.writer_s:.2f} s beside the steps); Stokes solver {m.stokes.linear.name}; "
+          f"{m.threads.describe()}")
     return 128 + (summary.signal or signal.SIGINT) if summary.interrupted else 0  # 130 Ctrl-C, 143 SIGTERM
 
 

@@ -82,3 +82,4 @@ def test_fdmm_run_prints_the_time_on_outputs(capsys, tmp_path):
                  "--out", str(tmp_path / "o"), "--quiet"]) == 0
     line = capsys.readouterr().out.strip().splitlines()[-1]
     assert line.startswith("run ") and "of which outputs" in line and "thread(s)" in line, line
+    assert "Stokes solver " in line
