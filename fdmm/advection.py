@@ -76,19 +76,19 @@ def _advect_euler(x, y, vx, vy, g, dt):
 def _advect_rk2(x, y, vx, vy, g, dt):
     for i in nb.prange(x.size):
         xa, ya = x[i], y[i]
-        xs, ys = xa, ya
-        for s in range(2):  # one inlined velocity evaluation per stage loop: a quarter of the compile time
-            u, v = _velocity(vx, vy, g, xs, ys)
-            xs, ys = xa + 0.5 * dt * u, ya + 0.5 * dt * v
-        x[i] = xa + dt * u
-        y[i] = ya + dt * v
+        u1, v1 = _velocity(vx, vy, g, xa, ya)
+        u2, v2 = _velocity(vx, vy, g, xa + 0.5 * dt * u1, ya + 0.5 * dt * v1)
+        x[i] = xa + dt * u2
+        y[i] = ya + dt * v2
 
 
 @parallel_njit()
 def _advect_rk4(x, y, vx, vy, g, dt):
     # The stages as a loop around one inlined velocity evaluation, with the sums in the order of
     # x + dt (u1 + 2 u2 + 2 u3 + u4) / 6 (the same bits): written out, the four inlined copies took
-    # 7.4 s to compile, a third of a first run's wall time; the loop takes 2 s.
+    # 7.4 s to compile, a third of a first run's wall time; the loop takes 2 s. Only variables
+    # assigned before the stage loop are read after it: a value from inside the loop read after it
+    # (tried for RK2) came out as NaN in the parallel version with numba 0.68.1 and numpy 2.5.5.
     for i in nb.prange(x.size):
         xa, ya = x[i], y[i]
         xs, ys = xa, ya

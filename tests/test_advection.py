@@ -71,3 +71,22 @@ def test_bad_scheme():
     grid = Grid(5, 5)
     with pytest.raises(ValueError, match="rk4, rk2, euler"):
         advect(grid, grid.zeros("vx"), grid.zeros("vy"), np.zeros(3), np.zeros(3), 0.1, "leapfrog")
+
+
+@pytest.mark.parametrize("scheme", ["rk4", "rk2", "euler"])
+def test_parallel_and_serial_kernels_give_the_same_bits(scheme):
+    # a value computed inside a loop of the kernel and read after it once came out NaN in the
+    # parallel compilation only (numba 0.68.1, numpy 2.5.5)
+    from fdmm.advection import _KERNELS, _grid_params
+
+    grid = Grid(31, 21)
+    vx, vy = rotation_field(grid)
+    rng = np.random.default_rng(3)
+    x, y = rng.uniform(0, 1, 50_000), rng.uniform(0, 1, 50_000)
+    out = []
+    for kernel in (_KERNELS[scheme].parallel, _KERNELS[scheme].serial):
+        xs, ys = x.copy(), y.copy()
+        kernel(xs, ys, vx, vy, _grid_params(grid), 0.01)
+        out.append((xs, ys))
+    assert np.all(np.isfinite(out[0][0])) and np.all(np.isfinite(out[0][1]))
+    assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
