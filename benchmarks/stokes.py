@@ -7,7 +7,7 @@ analysis) and their ratio, then the solve time of every installed backend on the
 matrix. Every number comes from this one run; the targets are checked on ratios.
 
 Targets: assembly below 15% of the default solve at 201 and 401; the default backend
-within 1.3x of the fastest installed one at 201.
+within 1.3x of the fastest installed one at 201; one SolVI solve from scratch at 201 within 1 s.
 
 Run: ``python benchmarks/stokes.py [--sizes 101 201 401] [--repeat 3]``
 """
@@ -105,6 +105,28 @@ def main() -> None:
         ratio = pb[default][0] / pb[fastest][0]
         print(f"  default ({default}) / fastest ({fastest}) at 201: {ratio:.2f}x -> "
               f"{'PASS' if ratio <= 1.3 else 'FAIL'} (<= 1.3x)")
+    t = solvi_from_scratch(201, args.repeat)
+    print(f"  one SolVI solve from scratch at 201 (assembly, analysis, factorisation, solve, checks; "
+          f"best of {args.repeat}): {t:.3f} s -> {'PASS' if t <= 1.0 else 'FAIL'} (<= 1 s)")
+
+
+def solvi_from_scratch(n: int, repeat: int) -> float:
+    """Best time of a fresh :class:`fdmm.stokes.StokesSolver` solving SolVI (harmonic sampling) at ``n`` nodes,
+    as ``fdmm verify solvi`` does: the issue's comparison point with a C code's first solve."""
+    from fdmm.stokes import StokesSolver
+    from fdmm.verification.fd import velocity_bcs
+
+    case = get_case("solvi")
+    p = case.params()
+    grid = case.grid(n, n)
+    m = grid_materials(case, grid, "harmonic", **p)
+    best = float("inf")
+    for _ in range(max(repeat, 1)):
+        t = time.perf_counter()
+        StokesSolver(grid, velocity_bcs(case, **p)).solve(m["eta_s"], m["eta_n"], m["rho_vx"], m["rho_vy"],
+                                                          case.gravity)
+        best = min(best, time.perf_counter() - t)
+    return best
 
 
 if __name__ == "__main__":

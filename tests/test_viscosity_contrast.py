@@ -131,8 +131,11 @@ def test_refinement_stops_once_the_backward_error_is_at_rounding_level(small_con
 
 @pytest.mark.skipif("pardiso" not in BACKENDS, reason="PARDISO is not installed")
 def test_pardiso_retries_with_stricter_pivoting_and_gives_it_up_at_a_checkpoint():
-    """At 51 x 51 and a 1e9 contrast PARDISO perturbs 3 pivots at 1e-6 (velocity error 5e-2); 1e-8 solves it."""
-    cfg = load_model("falling-block", overrides=["domain.nx=51", "domain.ny=51", "materials.block.viscosity=1e30",
+    """At 31 x 31 and a 1e9 contrast PARDISO perturbs 1 pivot at 1e-6 (velocity error 1e-2); 1e-8 solves it.
+
+    (At 51 x 51 it perturbed 3 until the analysis broke the ties between equal entries; it perturbs none now.)
+    """
+    cfg = load_model("falling-block", overrides=["domain.nx=31", "domain.ny=31", "materials.block.viscosity=1e30",
                                                  "solver.backend='pardiso'"])
     model = Model(cfg)
     f = model.grid_fields(model.marker_properties())
@@ -166,3 +169,26 @@ def test_a_failed_step_checkpoints_the_state_before_it(small_config, tmp_path, m
     monkeypatch.setattr(Model, "solve_stokes", real)
     state = load_checkpoint(path)
     assert state.step == 2 and len(state.rows) == 2
+
+
+@pytest.mark.skipif("pardiso" not in BACKENDS, reason="PARDISO is not installed")
+def test_pardiso_analysis_breaks_ties_and_factorises_the_exact_matrix():
+    """Equal entries made the weighted matching slow and poor: 3 perturbed pivots here before, none now."""
+    from fdmm.linalg.pardiso import PardisoSolver, _ties_broken
+
+    cfg = load_model("falling-block", overrides=["domain.nx=51", "domain.ny=51", "materials.block.viscosity=1e30"])
+    model = Model(cfg)
+    f = model.grid_fields(model.marker_properties())
+    system = model.stokes.assembler.assemble(f.eta_s, f.eta_n, f.rho_vx, f.rho_vy, cfg.physics.gravity)
+    A, sc = system.equilibrated()
+    solver = PardisoSolver(symmetric=True, refine=0, max_residual=None)
+    solver.factorize(A)
+    assert solver.info["perturbed_pivots"] == 0
+    b = sc * system.rhs
+    x = solver.solve(b)
+    backward = np.max(np.abs(A @ x - b) / (abs(A) @ np.abs(x) + np.abs(b)))
+    assert backward < 1e-10  # the factors are of A itself: of the copy (1e-9 off) it would be about 1e-9
+    v = np.array([0.0, 2.0, -3.0, 2.0])
+    tied = _ties_broken(v, np.array([0, 1, 2, 3]), 4)
+    assert tied[0] == 0.0 and np.array_equal(tied, _ties_broken(v, np.array([0, 1, 2, 3]), 4))
+    assert 0 < abs(tied[3]) - abs(tied[1]) < 1e-8  # the larger column wins among equal entries

@@ -48,7 +48,8 @@ class PardisoSolver(DirectSolver):
         means on: MKL recommends them for highly indefinite symmetric matrices
         such as saddle point problems, and they are the MKL default for
         ``mtype=11``. They are computed in the analysis phase from the values
-        of the matrix given to :meth:`factorize`.
+        of the matrix given to :meth:`factorize`, with ties between equal
+        entries broken (:func:`_ties_broken`; symmetric only).
     refinement_steps : int, default 0
         PARDISO-internal iterative refinement in the solve phase (``iparm[7]``):
         0 (MKL default) = two steps only when pivots were perturbed; ``k > 0`` =
@@ -286,10 +287,14 @@ class PardisoSolver(DirectSolver):
         self.timings["prepare"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         self._iparm[26] = 1  # let PARDISO check the CSR structure once, in the analysis
+        exact = self._a
+        if self._iparm[12] and exact is not None and self.symmetric:
+            self._a = _ties_broken(exact, self._ja, self._n)  # what the matching sees (_ties_broken)
         try:
             self._call(11)
         finally:
             self._iparm[26] = 0
+            self._a = exact  # the numerical factorisation takes the matrix itself
         self._analysed = True
         self._threads_analysed = mkl_max_threads(self._lib)
         self.timings["analyse"] = time.perf_counter() - t0
@@ -407,6 +412,27 @@ class PardisoSolver(DirectSolver):
             self._release()
         except Exception:  # interpreter shutdown, library gone
             pass
+
+
+#: Relative size of the tie-breaking the weighted matching sees (:func:`_ties_broken`).
+TIE_BREAK = 1e-9
+
+
+def _ties_broken(values: np.ndarray, cols: np.ndarray, n: int) -> np.ndarray:
+    """The upper-triangle ``values`` as the analysis sees them: ``a_ij (1 + TIE_BREAK j / n)``.
+
+    PARDISO's weighted matching (``iparm[12]``) is slow on matrices with many equal entries, and a
+    staggered grid's saddle point in a uniform region is one. Its analysis at 401 x 401 nodes took
+    6.7 s (SolCx), 21.7 s (SolVI) and 19.3-19.6 s (the falling block) with 1-7 perturbed pivots;
+    with this consistent preference for the larger column among equal entries it took 2.1, 3.9
+    and 1.5-1.7 s with none (201 x 201: SolVI 1.8 s -> 0.42 s; docs/performance.md). A random
+    perturbation of the same size was as fast but its matchings left 25-36 perturbed pivots and
+    failed the falling block at a 1e9 contrast, and ``(i + j) / 2n`` made SolCx's analysis take
+    131 s: the preference must be one direction. Only the pivot order depends on it: the
+    numerical factorisation is of the exact values. Zeros stay zeros, and the same matrix gives
+    the same analysis in every call (the reproducible mode needs that).
+    """
+    return values * (1.0 + TIE_BREAK * (cols / float(max(n, 1))))
 
 
 def _cnr_threads(reproducible: Any) -> bool | int:
