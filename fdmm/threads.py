@@ -144,13 +144,10 @@ def _mkl():
 
 
 def _set_mkl(n: int) -> int | None:
-    import ctypes
-
     lib = _mkl()
     if lib is None:
         return None
-    fn = lib["MKL_Set_Num_Threads"]
-    fn.argtypes = [ctypes.c_int]
-    fn.restype = None
-    fn(int(n))
+    from fdmm.linalg.mkl_binding import mkl_set_threads
+
+    mkl_set_threads(lib, n)
     return int(n)

@@ -113,3 +113,15 @@ def mkl_max_threads(lib: Any) -> int:
     fn.argtypes = []
     fn.restype = ctypes.c_int
     return max(1, int(fn()))
+
+
+def mkl_set_threads(lib: Any, n: int) -> None:
+    """Make MKL use ``n`` threads from now on (``MKL_Set_Num_Threads``).
+
+    A PARDISO handle analysed with more threads must be analysed again before its next numerical
+    factorisation (:class:`fdmm.linalg.pardiso.PardisoSolver` does so): MKL crashes otherwise.
+    """
+    fn = lib["MKL_Set_Num_Threads"]
+    fn.argtypes = [ctypes.c_int]
+    fn.restype = None
+    fn(int(n))
