@@ -21,6 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from fdmm import linalg
+from fdmm.linalg.base import backward_error
 
 #: Most refinement steps taken here (while each still halves the residual).
 MAX_STEPS = 3
@@ -101,17 +102,9 @@ def refine(linear: linalg.DirectSolver, system, sc: np.ndarray, x: np.ndarray, r
         refinements += 1
         if absA is None:
             absA = abs(A)
-        if _backward_error(absA, x, b, res_vec) <= ROUNDING_BACKWARD_ERROR:
+        if backward_error(absA, x, b, res_vec) <= ROUNDING_BACKWARD_ERROR:
             break
     return Refined(x, residual, refinements, estimate)
-
-
-def _backward_error(absA, x: np.ndarray, b: np.ndarray, r: np.ndarray) -> float:
-    """``max_i |r_i| / (|A| |x| + |b|)_i`` (rows with a zero denominator have ``r_i = 0`` and count 0)."""
-    den = absA @ np.abs(x) + np.abs(b)
-    num = np.abs(r)
-    nonzero = den > 0
-    return float(np.max(num[nonzero] / den[nonzero])) if nonzero.any() else 0.0
 
 
 def _relative(dv: np.ndarray, v: np.ndarray) -> float:

@@ -104,6 +104,7 @@ def test_refinement_stops_once_the_backward_error_is_at_rounding_level(small_con
     """Refinement beyond rounding level only moves the answer by noise and costs a solve a step."""
     import fdmm.stokes
     from fdmm import stokes_accuracy
+    from fdmm.linalg.base import backward_error
 
     model = Model(_block(small_config, 1e27, nodes=31))
     f = model.grid_fields(model.marker_properties())
@@ -122,7 +123,7 @@ def test_refinement_stops_once_the_backward_error_is_at_rounding_level(small_con
     sol = solver.solve(*args)
     system, done = seen[-1]
     A, b = system.matrix, system.rhs
-    omega = stokes_accuracy._backward_error(abs(A), done.x, b, A @ done.x - b)
+    omega = backward_error(abs(A), done.x, b, A @ done.x - b)
     assert omega <= stokes_accuracy.ROUNDING_BACKWARD_ERROR
     # one correction is always computed (the estimate); after that, none that is thrown away
     assert len(calls) == max(1, sol.info["refinements"]) < stokes_accuracy.MAX_STEPS, (sol.info, len(calls))
@@ -174,6 +175,7 @@ def test_a_failed_step_checkpoints_the_state_before_it(small_config, tmp_path, m
 @pytest.mark.skipif("pardiso" not in BACKENDS, reason="PARDISO is not installed")
 def test_pardiso_analysis_breaks_ties_and_factorises_the_exact_matrix():
     """Equal entries made the weighted matching slow and poor: 3 perturbed pivots here before, none now."""
+    from fdmm.linalg.base import backward_error
     from fdmm.linalg.pardiso import PardisoSolver, _ties_broken
 
     cfg = load_model("falling-block", overrides=["domain.nx=51", "domain.ny=51", "materials.block.viscosity=1e30"])
@@ -186,7 +188,7 @@ def test_pardiso_analysis_breaks_ties_and_factorises_the_exact_matrix():
     assert solver.info["perturbed_pivots"] == 0
     b = sc * system.rhs
     x = solver.solve(b)
-    backward = np.max(np.abs(A @ x - b) / (abs(A) @ np.abs(x) + np.abs(b)))
+    backward = backward_error(abs(A), x, b, A @ x - b)
     assert backward < 1e-10  # the factors are of A itself: of the copy (1e-9 off) it would be about 1e-9
     v = np.array([0.0, 2.0, -3.0, 2.0])
     tied = _ties_broken(v, np.array([0, 1, 2, 3]), 4)

@@ -166,11 +166,20 @@ def _residual(
     rn = np.linalg.norm(r, axis=0)
     bn = np.linalg.norm(b, axis=0)
     rel = np.where(bn > 0, rn / np.where(bn > 0, bn, 1.0), rn)
+    return r, float(np.max(rel)), backward_error(absA, x, b, r)
+
+
+def backward_error(absA: sp.csr_matrix, x: np.ndarray, b: np.ndarray, r: np.ndarray) -> float:
+    """The componentwise (Oettli-Prager) backward error ``max_i |r_i| / (|A| |x| + |b|)_i`` of ``x``.
+
+    ``absA`` is ``|A|`` and ``r`` the residual (either sign); a row with a zero denominator counts
+    0 if its residual is 0, else infinity.
+    """
     denom = absA @ np.abs(x) + np.abs(b)
     ar = np.abs(r)
     with np.errstate(divide="ignore", invalid="ignore"):
         w = np.where(denom > 0, ar / np.where(denom > 0, denom, 1.0), np.where(ar > 0, np.inf, 0.0))
-    return r, float(np.max(rel)), float(np.max(w))
+    return float(np.max(w)) if w.size else 0.0
 
 
 def _abs(A: sp.csr_matrix) -> sp.csr_matrix:
