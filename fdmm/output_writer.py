@@ -3,7 +3,8 @@
 :class:`BackgroundWriter` runs the jobs it is given one at a time, in the order given, on one
 thread. The runner gives it every write of the time loop (fields, markers, snapshots, the
 diagnostics lines), so the files are written in the order of the run and the first write that
-fails is the one reported; checkpoints are written by the run itself once the writer is idle. A job gets copies of what it writes (the caller takes them: the markers move in the next
+fails is the one reported; checkpoints are written by the run itself once the writer is idle.
+A job gets copies of what it writes (the caller takes them: the markers move in the next
 step), writes each file atomically (:mod:`fdmm.io`) and only then records it (a ParaView
 collection entry), so what a reader or a checkpoint sees is whole and listed. At most
 :attr:`BackgroundWriter.depth` jobs wait; a further :meth:`~BackgroundWriter.submit` blocks until one is
@@ -11,9 +12,9 @@ done, which bounds the memory the copies take.
 
 A job's error (a full disk: ``OSError`` naming the path) is raised in the calling thread at a
 fixed point of the run (:meth:`~BackgroundWriter.start_batch`, :meth:`~BackgroundWriter.wait`), and the
-jobs queued after it are dropped: nothing is written out of order after a failure. The runner waits for the writer before
-each checkpoint and at the end of a run, so a checkpoint never refers to a file still being
-written.
+jobs queued after it are dropped: nothing is written out of order after a failure. The runner
+waits for the writer before each checkpoint and at the end of a run, so a checkpoint never
+refers to a file still being written.
 
 The kernels release the GIL (:mod:`fdmm.kernels`) and PARDISO does in its ``ctypes`` calls, so on
 two cores the writer's encoding and compression overlap with the step; matplotlib's drawing of a
@@ -49,14 +50,11 @@ class BackgroundWriter:
     ----------
     busy_s : float
         Seconds the worker spent in jobs.
-    waited_s : float
-        Seconds the calling thread spent waiting for the worker (a full queue, :meth:`wait`).
     """
 
     def __init__(self, depth: int = 4):
         self.depth = max(1, int(depth))
         self.busy_s = 0.0
-        self.waited_s = 0.0
         self._jobs: queue.Queue = queue.Queue(maxsize=self.depth)
         self._batch = 0
         self._pending: dict[int, int] = {}  # batch -> jobs not done
@@ -76,9 +74,7 @@ class BackgroundWriter:
             self._thread.start()
         with self._cond:
             self._pending[self._batch] = self._pending.get(self._batch, 0) + 1
-        t = time.perf_counter()
         self._jobs.put((self._batch, job))
-        self.waited_s += time.perf_counter() - t
 
     def wait(self) -> None:
         """Block until every queued job is done; raises the first error of one."""
@@ -88,10 +84,8 @@ class BackgroundWriter:
         """Wait for the queued jobs (errors are left to :meth:`wait`) and stop the thread."""
         if self._thread is None:
             return
-        t = time.perf_counter()
         self._jobs.put(None)
         self._thread.join()
-        self.waited_s += time.perf_counter() - t
         self._thread = None
 
     def discard(self) -> BaseException | None:
@@ -102,12 +96,10 @@ class BackgroundWriter:
 
     def _wait(self, below: int) -> None:
         """Wait for the jobs of the batches ``< below``; raise the first error of one of them."""
-        t = time.perf_counter()
         with self._cond:
             while any(b < below for b in self._pending):
                 self._cond.wait()
             failure = self._failure
-        self.waited_s += time.perf_counter() - t
         if failure is not None and failure[0] < below:
             raise failure[1]
 

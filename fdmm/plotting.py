@@ -13,7 +13,7 @@ The verification figures live in :mod:`fdmm.verification.plots`.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -50,7 +50,7 @@ class SnapshotFrame:
     """``x, y, phase`` of the markers drawn on the density panel, or None."""
     surface: tuple[np.ndarray, np.ndarray] | None = None
     """``x, height`` of the free surface, or None."""
-    contour: tuple[np.ndarray, np.ndarray] | None = field(default=None)
+    contour: tuple[np.ndarray, np.ndarray] | None = None
     """``x, y`` of the temperature panel's points when isotherms are drawn, else None."""
 
 
