@@ -11,7 +11,8 @@ then times the next steps phase by phase, for ``mic`` and ``sph-cubic``. A therm
 * the energy solve below 25% of the Stokes solve (thermal models);
 * the whole step (``Model.advance``, outputs off) at most 1.5x one refactorisation + solve of the
   step's own Stokes matrix, timed in the same run with the model's own factorisation (1.8x with
-  ``--thermal``; 1.3x at 401 x 401 nodes).
+  ``--thermal``; 1.3x at 401 x 401 nodes). Beside it the floor: the ratio if everything but that
+  refactorisation + solve and the marker work cost nothing (docs/performance.md).
 
 Run: ``python benchmarks/step.py [--markers 25 100] [--schemes mic sph-cubic] [--steps 2] [--nodes 201]``
 """
@@ -47,13 +48,18 @@ def measure(scheme: str, per_cell: int, n: int, steps: int, thermal: bool):
         rows.append(result.row)
     phases = {k: min(r[k] for r in rows) for k in rows[0] if k.startswith("t_")}
     phases["step"] = min(walls)
+    timings = result.solution.timings
+    phases["assemble"] = timings["assemble_s"]
+    phases["factor"] = timings.get("backend_factor", float("nan"))
     phases["refactor_solve"] = refactor_and_solve(model, result.fields, steps)
     return len(model.markers), phases
 
 
 def refactor_and_solve(model: Model, fields, repeat: int) -> float:
     """Best time of one refactorisation + one solve of the step's own (equilibrated) Stokes matrix,
-    with the model's own backend and analysis: the least any step with a direct solve can cost."""
+    with the model's own backend and analysis: the least any step with a direct solve can cost.
+    The solve is the backend's checked one without refinement steps (``refine_tol=inf``): one
+    application of the factors, as the issue's figure means."""
     system = model.stokes.assembler.assemble(fields.eta_s, fields.eta_n, fields.rho_vx, fields.rho_vy,
                                              model.config.physics.gravity, fields.fx, fields.fy)
     As, sc = system.equilibrated()
@@ -62,7 +68,7 @@ def refactor_and_solve(model: Model, fields, repeat: int) -> float:
     for _ in range(max(repeat, 2)):
         t = time.perf_counter()
         linear.refactorize(As)
-        linear.solve(b)
+        linear.solve(b, refine_tol=float("inf"))
         best = min(best, time.perf_counter() - t)
     return best
 
@@ -75,8 +81,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=2)
     ap.add_argument("--thermal", action="store_true", help="solve the energy equation too")
     args = ap.parse_args()
-    cols = ["t_properties", "t_to_grid", "t_solve", "t_energy", "t_to_markers", "t_advect", "t_population", "step",
-            "refactor_solve"]
+    cols = ["t_properties", "t_to_grid", "t_solve", "assemble", "factor", "t_energy", "t_to_markers", "t_advect",
+            "t_population", "step", "refactor_solve"]
     print(f"{args.nodes} x {args.nodes} nodes, falling-block-1e27{' + energy' if args.thermal else ''}, "
           f"best of {args.steps} steps after a warm-up (seconds)")
     print(f"{'scheme':<10} {'markers':>9} " + " ".join(f"{c.removeprefix('t_'):>11}" for c in cols)
@@ -102,6 +108,8 @@ def main() -> None:
         r = t["step"] / t["refactor_solve"]
         print(f"  whole step / (refactorisation + solve) ({scheme}, {nm / 1e6:.1f}M): {t['step']:.3f} / "
               f"{t['refactor_solve']:.3f} s = {r:.2f} -> {'PASS' if r <= limit else 'FAIL'} (<= {limit:g})")
+        floor = (t["refactor_solve"] + sum(t[k] for k in MARKER_PHASES)) / t["refactor_solve"]
+        print(f"    floor with only the refactorisation + solve and the marker work left: {floor:.2f}")
     if args.thermal:
         for (scheme, pc), (nm, t, _) in results.items():
             r = t["t_energy"] / t["t_solve"]

@@ -455,7 +455,7 @@ class StokesSolver:
             done = self._refine(system, sc, x)
             if done.estimate is not None and not done.estimate <= self.tolerance and self._retry_stricter():
                 try:
-                    again = self._refine(system, sc, sc * self.linear.solve(sc * b))
+                    again = self._refine(system, sc, sc * self._linear_solve(sc * b))
                 except (linalg.SolverError, StokesSolveError):
                     again = None  # the stricter factorisation failed: the first solve's numbers stand
                 if again is not None and again.estimate is not None and again.estimate < done.estimate:
@@ -493,12 +493,12 @@ class StokesSolver:
             else:
                 self.linear.factorize(As)
                 self._factored_pattern = self.assembler._pattern
-            return self.linear.solve(b)
+            return self._linear_solve(b)
         except linalg.SolverError as exc:
             first = exc
         try:
             if self.linear.stricter():
-                return self.linear.solve(b)
+                return self._linear_solve(b)
         except linalg.SolverError:
             pass
         x = self._fall_back(As, b, first)
@@ -511,6 +511,15 @@ class StokesSolver:
                 f"{viscosity_contrast(eta_s, eta_n)}") from first
         raise StokesSolveError(f"Stokes solve failed ({self.linear.name}): {first}. "
                                f"{viscosity_contrast(eta_s, eta_n)}") from first
+
+    def _linear_solve(self, b: np.ndarray) -> np.ndarray:
+        """The backend's checked solve, refined by the backend only as far as it must be to pass its checks.
+
+        :func:`fdmm.stokes_accuracy.refine` refines the result on the unscaled system next, so a
+        backend step towards rounding level would repeat it: on falling-block-1e27 at 201 x 201 it
+        was one of the three solves with the factors a step made.
+        """
+        return self.linear.solve(b, refine_tol=np.inf)
 
     def _fall_back(self, As: sp.csr_matrix, b: np.ndarray, first: Exception) -> np.ndarray | None:
         """SuperLU for this solve and the rest of the run, when an automatically chosen backend failed.

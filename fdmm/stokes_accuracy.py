@@ -51,9 +51,11 @@ def refine(linear: linalg.DirectSolver, system, sc: np.ndarray, x: np.ndarray, r
     :data:`MAX_STEPS` steps ``x -= A^-1 (A x - b)`` follow, each one plain application of the
     factorisation ``linear`` holds (of the system equilibrated by ``sc``); they stop after a step
     that brings the componentwise backward error to rounding level
-    (:data:`ROUNDING_BACKWARD_ERROR`), where the residual is at its floor. Measured on
-    falling-block-1e27 at 201 x 201: the backend stops at a componentwise backward error of 2e-13
-    with ``||Ax-b||/||b|| = 2.1e-8``; one step here brings it to 3.7e-16 and 2.3e-10. At least one
+    (:data:`ROUNDING_BACKWARD_ERROR`), where the residual is at its floor. The backend takes no
+    refinement step of its own before (``Stokes._linear_solve``), only those its checks require.
+    Measured on falling-block-1e27 at 201 x 201 after a refactorisation: the backend's solve has a
+    componentwise backward error of 1.3e-12 to 2.8e-12 (equilibrated system); one step here brings
+    it to 2.8e-16 to 3.2e-16, the residual to 2.2e-10 to 2.4e-10, the estimate is 3e-9 to 4e-9. At least one
     correction is computed whenever the residual is above ``residual_tol``: its size is the
     estimate, and a small backward error alone does not bound the error at large contrasts.
 

@@ -136,6 +136,22 @@ def test_refinement_recovers_a_sloppy_factorisation(system):
     assert s.info["backward_error"] <= s.refine_tol
     assert s.info["residual"] == pytest.approx(rel_res(A, x, b), rel=1e-6)
 
+def test_refine_tol_per_call_refines_only_what_the_checks_need(system):
+    """``solve(b, refine_tol=inf)`` (a caller that refines itself) takes no step on an acceptable
+    solve that the default refines, and still refines one that the checks would refuse."""
+    A, _, _, b = system
+    s = sloppy_solver(1e-11)
+    s.factorize(A)
+    s.solve(b)
+    assert s.info["refine_steps"] >= 1  # the default refines to refine_tol
+    assert s.solve(b, refine_tol=np.inf) is not None
+    assert s.info["refine_steps"] == 0 and s.info["backward_error"] > s.refine_tol
+    s = sloppy_solver(1e-8, max_residual=1e-10)  # unrefined: residual and backward error above the limits
+    s.factorize(A)
+    x = s.solve(b, refine_tol=np.inf)
+    assert s.info["refine_steps"] >= 1 and rel_res(A, x, b) <= s.max_residual
+
+
 
 def test_inaccurate_solve_is_rejected(system):
     """A factorisation too far off for refinement: SolverError, not a wrong x."""

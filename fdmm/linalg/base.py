@@ -377,13 +377,18 @@ class DirectSolver:
         self._A, self._absA = A, _abs(A)
         self._pattern = (A.indptr, A.indices)
 
-    def solve(self, b: Any) -> np.ndarray:
+    def solve(self, b: Any, refine_tol: float | None = None) -> np.ndarray:
         """Solve ``A x = b`` with the current factorisation.
 
         Parameters
         ----------
         b : array_like, shape (n,) or (n, k)
             Right-hand side(s).
+        refine_tol : float, optional
+            Backward error below which this solve takes no refinement step (default: the
+            solver's ``refine_tol``). A caller that refines the result itself passes ``inf``:
+            steps are then taken only while the solve would otherwise be refused (residual
+            above ``max_residual`` and backward error above ``max_backward_error / 100``).
 
         Returns
         -------
@@ -410,9 +415,10 @@ class DirectSolver:
             self.timings["solve"] = time.perf_counter() - t0
             return np.zeros_like(b)
         checked = self.max_residual is not None or self.refine > 0
-        x, res, bwe, steps = self._solve_refined(A, absA, b, checked)
+        tol = self.refine_tol if refine_tol is None else float(refine_tol)
+        x, res, bwe, steps = self._solve_refined(A, absA, b, checked, tol)
         if not self._acceptable(x, res, bwe) and self._recover(res):
-            x, res, bwe, steps = self._solve_refined(A, absA, b, checked)
+            x, res, bwe, steps = self._solve_refined(A, absA, b, checked, tol)
         self.info["refine_steps"] = steps
         if checked:
             self.info.update(residual=res, backward_error=bwe)
@@ -489,8 +495,8 @@ class DirectSolver:
         """Return to the constructor's pivoting settings from the next factorisation on (see :meth:`stricter`)."""
         self._relax()
 
-    def _wants_refinement(self, res: float, bwe: float) -> bool:
-        if bwe > self.refine_tol:
+    def _wants_refinement(self, res: float, bwe: float, refine_tol: float) -> bool:
+        if bwe > refine_tol:
             return True
         # A residual above max_residual is acceptable only at rounding level:
         # refine further while the backward error is not there yet.
@@ -508,7 +514,7 @@ class DirectSolver:
         return res <= self.max_residual or bwe <= self.max_backward_error
 
     def _solve_refined(
-        self, A: sp.csr_matrix, absA: sp.csr_matrix, b: np.ndarray, checked: bool
+        self, A: sp.csr_matrix, absA: sp.csr_matrix, b: np.ndarray, checked: bool, refine_tol: float
     ) -> tuple[np.ndarray, float, float, int]:
         """Backend solve plus refinement: ``x``, relative residual, backward error, steps."""
         x = self._solve(b)
@@ -518,7 +524,7 @@ class DirectSolver:
             return x, float("nan"), float("nan"), 0
         r, res, bwe = _residual(A, absA, x, b)
         steps = 0
-        while steps < self.refine and self._wants_refinement(res, bwe):
+        while steps < self.refine and self._wants_refinement(res, bwe, refine_tol):
             dx = self._solve(r)
             if not np.isfinite(dx).all():
                 break
