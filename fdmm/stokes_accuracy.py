@@ -47,12 +47,14 @@ class Refined(NamedTuple):
 def refine(linear: linalg.DirectSolver, system, sc: np.ndarray, x: np.ndarray, residual_tol: float) -> Refined:
     """Refine ``x`` on the unscaled system and estimate the error of its velocities.
 
-    While the relative residual is above ``residual_tol`` and still halving, up to
-    :data:`MAX_STEPS` steps ``x -= A^-1 (A x - b)`` follow, each one plain application of the
-    factorisation ``linear`` holds (of the system equilibrated by ``sc``); they stop after a step
-    that brings the componentwise backward error to rounding level
+    While the relative residual is above ``residual_tol`` or the componentwise backward error
+    above the backend's ``refine_tol`` (the criterion the backend's own refinement would apply), and
+    the residual still halves, up to :data:`MAX_STEPS` steps ``x -= A^-1 (A x - b)`` follow, each
+    one plain application of the factorisation ``linear`` holds (of the system equilibrated by
+    ``sc``); they stop after a step that brings the backward error to rounding level
     (:data:`ROUNDING_BACKWARD_ERROR`), where the residual is at its floor. The backend takes no
-    refinement step of its own before (``Stokes._linear_solve``), only those its checks require.
+    refinement step of its own before (``Stokes._linear_solve``), only those its checks require:
+    this loop is the one refinement, so a step is not paid twice.
     Measured on falling-block-1e27 at 201 x 201 after a refactorisation: the backend's solve has a
     componentwise backward error of 1.3e-12 to 2.8e-12 (equilibrated system); one step here brings
     it to 2.8e-16 to 3.2e-16, the residual to 2.2e-10 to 2.4e-10, the estimate is 3e-9 to 4e-9. At least one
@@ -69,7 +71,8 @@ def refine(linear: linalg.DirectSolver, system, sc: np.ndarray, x: np.ndarray, r
     x : ndarray
         The solution to refine.
     residual_tol : float
-        Relative residual at or below which nothing is done (and no estimate made).
+        Relative residual at or below which nothing is done (and no estimate made) when the backward
+        error is at most ``linear.refine_tol`` too.
 
     Returns
     -------
@@ -88,8 +91,9 @@ def refine(linear: linalg.DirectSolver, system, sc: np.ndarray, x: np.ndarray, r
     res_vec = A @ x - b
     residual = float(np.linalg.norm(res_vec) / scale)
     velocity = system.velocity_mask
-    refinements, estimate, absA = 0, None, None
-    while residual > residual_tol and refinements < MAX_STEPS:
+    refinements, estimate, absA = 0, None, abs(A)
+    bwe = backward_error(absA, x, b, res_vec)  # invariant under the equilibration: the backend's own number
+    while (residual > residual_tol or bwe > linear.refine_tol) and refinements < MAX_STEPS:
         dx = sc * linear.apply_inverse(sc * res_vec)
         if not np.all(np.isfinite(dx)):
             estimate = float("inf")
@@ -102,9 +106,8 @@ def refine(linear: linalg.DirectSolver, system, sc: np.ndarray, x: np.ndarray, r
             break
         x, res_vec, residual = x_new, r_new, res_new
         refinements += 1
-        if absA is None:
-            absA = abs(A)
-        if backward_error(absA, x, b, res_vec) <= ROUNDING_BACKWARD_ERROR:
+        bwe = backward_error(absA, x, b, res_vec)
+        if bwe <= ROUNDING_BACKWARD_ERROR:
             break
     return Refined(x, residual, refinements, estimate)
 

@@ -1,9 +1,16 @@
-"""Checkpoints written before the re-layout still load and continue bit for bit.
+"""Checkpoints written before the re-layout still load and continue as the old run did.
 
 The data (``tests/data/checkpoint_v1/``, see its README) were written by the code of
-commit 986dc04 with SuperLU, whose solves repeat bit for bit; continuing them must give
-the very rows the uninterrupted old run wrote. A checkpoint of another format version
-is refused with a message naming both versions.
+commit 986dc04 with SuperLU, whose solves repeat bit for bit; continuing them gave the very
+rows the uninterrupted old run wrote, bit for bit, until the Stokes solve's two refinement
+loops (the backend's and the one on the unscaled system) became one: the iterates differ in
+the last digits since. So the continued rows must now equal the old run's in every text and
+integer column and agree to ``RTOL`` in the others (measured worst: 7.6e-11, vrms of
+falling-block-1e27; 2.6e-14 with the energy equation), and the Stokes residual column, which
+measures the refinement itself, must stay below the solver's ``residual_tol`` in both. A
+restart that lost part of the state (a marker field, the time, the random generator) differs
+far more than that. A checkpoint of another format version is refused with a message naming
+both versions.
 """
 
 from __future__ import annotations
@@ -28,8 +35,24 @@ def _rows(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(line for line in fh if not line.startswith("#")))
 
 
+RTOL = 1e-9
+RESIDUAL_TOL = 1e-10  # fdmm.stokes.StokesSolver's default residual_tol
+
+
+def _same(key: str, old: str, new: str) -> bool:
+    if key == "stokes_residual":
+        return float(old) <= RESIDUAL_TOL and float(new) <= RESIDUAL_TOL
+    try:
+        a, b = float(old), float(new)
+    except ValueError:
+        return old == new
+    if old.lstrip("-").isdigit():  # counts and steps: exactly
+        return old == new
+    return abs(a - b) <= RTOL * abs(a) or a == b
+
+
 @pytest.mark.parametrize("model", ["falling-block-1e27", "falling-block-thermal"])
-def test_old_checkpoint_continues_bit_for_bit(model, tmp_path):
+def test_old_checkpoint_continues_as_the_old_run_did(model, tmp_path):
     shutil.copy(DATA / model / "checkpoint_000003.npz", tmp_path)
     runner = Runner.from_checkpoint(tmp_path / "checkpoint_000003.npz")
     assert runner.model.config.solver.backend == "superlu"
@@ -41,7 +64,7 @@ def test_old_checkpoint_continues_bit_for_bit(model, tmp_path):
         for key, value in a.items():
             if key.startswith("t_"):  # timings
                 continue
-            assert b[key] == value, f"{model} step {a['step']} column {key}: {b[key]} != {value} (old run)"
+            assert _same(key, value, b[key]), f"{model} step {a['step']} column {key}: {b[key]} != {value} (old run)"
 
 
 def test_checkpoint_of_another_version_is_refused(tmp_path):
