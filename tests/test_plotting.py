@@ -1,6 +1,8 @@
-"""Run snapshots drawn on one reused figure, and kernels with a serial twin."""
+"""Run snapshots (pixels drawn directly, the background kept between frames), and kernels with a serial twin."""
 
 from __future__ import annotations
+
+import io
 
 import numba
 import numpy as np
@@ -9,7 +11,8 @@ from PIL import Image
 
 from fdmm import threads
 from fdmm.kernels import ParallelKernel, parallel_njit
-from fdmm.plotting import SnapshotPlotter, plot_snapshot, snapshot_frame
+from fdmm.plotting import (COLORMAPS, SnapshotPlotter, colormap, colormaps_from_matplotlib, nice_ticks, plot_snapshot,
+                           png_bytes, snapshot_frame)
 from fdmm.runner import output_fields
 from fdmm.stepping import Model
 
@@ -51,9 +54,59 @@ def test_a_constant_field_gets_a_readable_colour_range(small_config, tmp_path):
     frame = snapshot_frame(model, *output_fields(model, model.advance()), 0.0)
     plotter = SnapshotPlotter()
     plotter.plot(tmp_path / "c.png", frame)
-    lo, hi = plotter._artists["images"]["eta"].get_clim()
+    lo, hi = plotter.limits["eta"]
     value = float(frame.panels[1].values.flat[0])
     assert lo < value < hi and (hi - lo) == pytest.approx(0.02 * abs(value))
+
+
+def test_png_bytes_decode_to_the_pixels_given():
+    rgb = np.random.default_rng(0).integers(0, 256, size=(7, 11, 3), dtype=np.uint8)
+    rgb[2:5, 3:9] = (10, 200, 30)
+    decoded = np.asarray(Image.open(io.BytesIO(png_bytes(rgb))))
+    assert decoded.shape == rgb.shape and np.array_equal(decoded, rgb)
+    with pytest.raises(ValueError, match="height x width x 3"):
+        png_bytes(rgb[..., 0])
+
+
+def test_stored_colour_maps_are_matplotlibs():
+    stored = {name: colormap(name) for name in COLORMAPS}
+    fresh = colormaps_from_matplotlib()
+    assert set(stored) == set(fresh)
+    for name in COLORMAPS:
+        assert np.array_equal(stored[name], fresh[name]), name
+    with pytest.raises(ValueError, match="allowed: cividis, inferno, magma, viridis"):
+        colormap("jet")
+
+
+@pytest.mark.parametrize("lo, hi", [(0.0, 400.0), (-2.0, 402.0), (3200.0, 3300.0), (20.79, 21.21), (-1e-3, 2e-3),
+                                    (1e21, 1e23)])
+def test_nice_ticks_are_round_and_inside(lo, hi):
+    ticks = nice_ticks(lo, hi, 5)
+    assert 2 <= ticks.size <= 6
+    assert np.all((ticks >= lo) & (ticks <= hi))
+    step = np.diff(ticks)
+    assert np.allclose(step, step[0])
+    mantissa = step[0] / 10.0 ** np.floor(np.log10(step[0]))
+    assert any(np.isclose(mantissa, m) for m in (1.0, 2.0, 2.5, 5.0))
+
+
+def test_a_velocity_panel_shows_arrows_and_a_thermal_one_isotherms(small_config, tmp_path):
+    """The overlays are drawn where they belong: white arrow pixels on the velocity panel, black
+    isotherm pixels on the temperature panel, neither elsewhere."""
+    model = Model(small_config("falling-block-thermal", nodes=21))
+    frame = snapshot_frame(model, *output_fields(model, model.advance()), 0.0)
+    plotter = SnapshotPlotter()
+    rgb = plotter.render(frame)
+    boxes = dict(zip((p.key for p in frame.panels), plotter.boxes()))
+
+    def inside(key):
+        left, top, width, height = boxes[key]
+        return rgb[top:top + height, left:left + width]
+
+    white = lambda a: np.all(a == 255, axis=-1).sum()  # noqa: E731
+    black = lambda a: np.all(a == 0, axis=-1).sum()  # noqa: E731
+    assert white(inside("v")) > 100 and white(inside("rho")) == 0
+    assert black(inside("T")) > 50 and black(inside("eta")) == 0
 
 
 @parallel_njit()
