@@ -41,7 +41,7 @@ class Refined(NamedTuple):
     """``||A x - b|| / ||b||`` of the system as assembled."""
     refinements: int
     estimate: float | None
-    """Estimated relative error of the velocities; None when no correction was needed."""
+    """Estimated relative error of the velocities; None when the residual was within ``residual_tol``."""
 
 
 def refine(linear: linalg.DirectSolver, system, sc: np.ndarray, x: np.ndarray, residual_tol: float) -> Refined:
@@ -71,8 +71,8 @@ def refine(linear: linalg.DirectSolver, system, sc: np.ndarray, x: np.ndarray, r
     x : ndarray
         The solution to refine.
     residual_tol : float
-        Relative residual at or below which nothing is done (and no estimate made) when the backward
-        error is at most ``linear.refine_tol`` too.
+        Relative residual at or below which no estimate is made, and nothing is done when the
+        backward error is at most ``linear.refine_tol`` too.
 
     Returns
     -------
@@ -93,12 +93,17 @@ def refine(linear: linalg.DirectSolver, system, sc: np.ndarray, x: np.ndarray, r
     velocity = system.velocity_mask
     refinements, estimate, absA = 0, None, abs(A)
     bwe = backward_error(absA, x, b, res_vec)  # invariant under the equilibration: the backend's own number
+    # Only a residual above residual_tol makes the corrections an estimate: a solve refined for its
+    # backward error alone may have velocities at rounding level (a state at rest), whose relative
+    # correction means nothing (0.9 on blankenbach-1a below the critical Rayleigh number).
+    estimating = residual > residual_tol
     while (residual > residual_tol or bwe > linear.refine_tol) and refinements < MAX_STEPS:
         dx = sc * linear.apply_inverse(sc * res_vec)
         if not np.all(np.isfinite(dx)):
             estimate = float("inf")
             break
-        estimate = _relative(dx[velocity], x[velocity])
+        if estimating:
+            estimate = _relative(dx[velocity], x[velocity])
         x_new = x - dx
         r_new = A @ x_new - b
         res_new = float(np.linalg.norm(r_new) / scale)
