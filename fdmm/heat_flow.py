@@ -1,10 +1,36 @@
 """Heat-flow diagnostics of the energy equation: boundary fluxes, Nusselt number, heat content.
 
-The boundary fluxes are computed exactly as the discrete equations of
-:mod:`fdmm.energy` see them (outward positive), so that for every step
-``heat_content(T) - heat_content(T_old) = dt * (sum(V H) - sum(heat_flow))`` to
-solver tolerance. :func:`nusselt` is the convective Nusselt number, the mean
-surface heat flux over the conductive flux ``k_ref dT / Ly`` of the box.
+Two estimates of the heat flux through a fixed-temperature wall (on fixed-flux and
+insulating walls both are the prescribed flux, exact):
+
+* **The discrete flux** (:func:`boundary_flux`, :func:`heat_flow`, and
+  :func:`nusselt` by default, ``order=1``): the boundary term exactly as the
+  discrete equations of :mod:`fdmm.energy` see it (outward positive),
+  ``k_b (T_1 - T_w) / (h/2)`` through the wall value and the first cell centre.
+  It makes the bookkeeping exact: for every step
+  ``heat_content(T) - heat_content(T_old) = dt * (sum(V H) - sum(heat_flow))`` to
+  solver tolerance (the energy step's ``heat_flow``, the diagnostics'
+  ``heat_flow_<side>``). On point values of a smooth field it is the gradient a
+  quarter cell inside, first order: error ``T''(0) h / 4 + T'''(0) h^2 / 24``. But
+  ``T''`` vanishes at a fixed-temperature wall of convection without heat sources
+  and with constant ``k`` (no flow through the wall, no change along it), and in
+  the solver's own steady conductive solution the first centre is off by about
+  ``-T''(0) h^2 / 8``, which cancels the first-order term: there it is second order.
+* **The quadratic wall gradient** (:func:`wall_heat_flux`, :func:`wall_heat_flow`,
+  ``nusselt(..., order=2)``): the slope at the wall of the quadratic through
+  ``T_w`` (distance 0), ``T_1`` (``h/2``) and ``T_2`` (``3h/2``),
+  ``dT/ds = (-8 T_w + 9 T_1 - T_2) / (3 h)`` (``s`` the distance into the
+  domain, ``h`` the cell size normal to the wall; the grid is uniform), times the
+  conductivity the discrete equations use on that boundary face (the boundary
+  cell's). Second order on point values of any smooth field, error
+  ``-T'''(0) h^2 / 8``; on the solver's solution the shift of ``T_1`` makes it
+  first order wherever ``T''(wall) != 0`` (sources, ``k(T)``). It does not sum to
+  the sources of the discrete balance.
+
+Both are exact for a linear profile (a conductive layer has ``Nu = 1`` with either).
+Why :func:`nusselt` keeps the discrete flux by default: on Blankenbach et al.'s
+case 1a (Nu = 4.884409) it is the closer one, -0.4 % at 33 and +0.1 % at 65 nodes
+against +2.1 % and +0.8 % from the quadratic (docs/thermal.md, "Nusselt numbers").
 """
 
 from __future__ import annotations
@@ -68,15 +94,107 @@ def heat_flow(T: np.ndarray, k: Any, bcs: "TemperatureBCs", grid: Grid,
     return {s: float(side_heat(d, T).sum()) for s, d in boundary_sides(grid, bcs, kx, ky).items()}
 
 
+#: Per side: index expressions of the first and second row (or column) of cells from the wall.
+_WALL_CELLS = {
+    "left": ((slice(None), 0), (slice(None), 1)),
+    "right": ((slice(None), -1), (slice(None), -2)),
+    "bottom": ((0, slice(None)), (1, slice(None))),
+    "top": ((-1, slice(None)), (-2, slice(None))),
+}
+
+
+def _check_order(order: Any) -> int:
+    if isinstance(order, bool) or order not in (1, 2):
+        raise EnergyInputError(f"wall heat-flux order must be 1 (the discrete flux) or 2, got {order!r}")
+    return int(order)
+
+
+def wall_heat_flux(T: np.ndarray, k: Any, bcs: "TemperatureBCs", grid: Grid, face_mean: str = "harmonic",
+                   order: int = 2) -> dict[str, np.ndarray]:
+    """Outward heat flux density on every boundary face, from a second-order wall gradient.
+
+    On a fixed-temperature side the flux is ``k_b (-8 T_w + 9 T_1 - T_2) / (3 h)``: the
+    slope at the wall of the quadratic through the wall value and the first two cell
+    centres along the normal (at ``h/2`` and ``3h/2``), times the boundary-face
+    conductivity ``k_b`` of the discrete equations; its error on point values of a
+    smooth field is ``-k T'''(0) h^2 / 8`` (on the solver's own solution: module docstring).
+    Fixed-flux and insulating sides give their prescribed flux, as :func:`boundary_flux`.
+    This is not the boundary term of the discrete equations; for the exact heat
+    balance use :func:`boundary_flux` / :func:`heat_flow` (see the module docstring).
+
+    Parameters
+    ----------
+    T, k, bcs, grid, face_mean
+        As for :func:`boundary_flux`.
+    order : {2, 1}
+        2: the quadratic gradient above; 1: :func:`boundary_flux` itself, the
+        one-sided difference ``k_b (T_1 - T_w) / (h/2)`` (first order on point
+        values; see the module docstring for where it is second order).
+
+    Returns
+    -------
+    dict
+        As :func:`boundary_flux`: ``{"left", "right"}`` arrays at ``yc``, ``{"bottom",
+        "top"}`` arrays at ``xc``, positive **out of** the domain.
+
+    Raises
+    ------
+    EnergyInputError
+        Invalid field, conditions or ``order``.
+    """
+    order = _check_order(order)
+    out = boundary_flux(T, k, bcs, grid, face_mean)
+    if order == 1:
+        return out
+    bcs = check_bcs(bcs)
+    T = energy_field(grid, "T (temperature at cell centres)", T, "centres")
+    kx, ky = face_conductivity(grid, k, face_mean)
+    k_wall = {"left": kx[:, 0], "right": kx[:, -1], "bottom": ky[0, :], "top": ky[-1, :]}
+    for side, data in boundary_sides(grid, bcs, kx, ky).items():
+        if data.kind == "fixed":
+            first, second = _WALL_CELLS[side]
+            h = grid.dx if side in ("left", "right") else grid.dy
+            out[side] = k_wall[side] * (9.0 * T[first] - T[second] - 8.0 * data.value) / (3.0 * h)
+    return out
+
+
+def wall_heat_flow(T: np.ndarray, k: Any, bcs: "TemperatureBCs", grid: Grid, face_mean: str = "harmonic",
+                   order: int = 2) -> dict[str, float]:
+    """Total outward heat flow through each side from the second-order wall gradient.
+
+    The sum of :func:`wall_heat_flux` times the face lengths. With ``order=1`` it
+    is :func:`heat_flow`, the discrete (conservative) boundary flow.
+
+    Parameters
+    ----------
+    T, k, bcs, grid, face_mean, order
+        As for :func:`wall_heat_flux`.
+
+    Returns
+    -------
+    dict
+        ``{"left": Q, "right": Q, "bottom": Q, "top": Q}``, positive out of the domain.
+    """
+    if _check_order(order) == 1:
+        return heat_flow(T, k, bcs, grid, face_mean)
+    q = wall_heat_flux(T, k, bcs, grid, face_mean, order)
+    return {s: float(v.sum() * (grid.dy if s in ("left", "right") else grid.dx)) for s, v in q.items()}
+
+
 def nusselt(T: np.ndarray, k: Any, bcs: "TemperatureBCs", grid: Grid, side: str = "top",
-            delta_T: float | None = None, k_ref: float | None = None, face_mean: str = "harmonic") -> float:
+            delta_T: float | None = None, k_ref: float | None = None, face_mean: str = "harmonic",
+            order: int = 1) -> float:
     """Nusselt number: mean heat flux through ``side`` over the conductive flux of the box.
 
     ``Nu_top = (Q_top / Lx) / (k_ref delta_T / Ly)`` and
     ``Nu_bottom = (-Q_bottom / Lx) / (k_ref delta_T / Ly)``, with ``Q`` the outward
-    :func:`heat_flow` (heat leaves through the top and enters through the
+    :func:`wall_heat_flow` (heat leaves through the top and enters through the
     bottom of a box heated from below, so both are positive there, and a purely
-    conductive linear profile gives ``Nu = 1`` exactly). For a unit box with
+    conductive linear profile gives ``Nu = 1`` exactly with either ``order``).
+    ``order=1`` (default, the diagnostics' ``nu_top``, ``nu_bottom``): the discrete
+    flux :func:`heat_flow`, whose ``Nu_top - Nu_bottom`` is exactly the discrete
+    sources; ``order=2``: the quadratic wall gradient of :func:`wall_heat_flux`.
+    Which is the more accurate depends on the field (module docstring). For a unit box with
     ``T_bottom = 1, T_top = 0, k = 1`` this is the Blankenbach et al. (1989)
     ``Nu = -int dT/dy(top) dx``.
 
@@ -95,11 +213,14 @@ def nusselt(T: np.ndarray, k: Any, bcs: "TemperatureBCs", grid: Grid, side: str 
         Reference conductivity. Default: ``k`` itself when it is uniform; required
         when ``k`` varies.
     face_mean : {"harmonic", "arithmetic"}
+    order : {1, 2}
+        Wall heat-flux estimate, as for :func:`wall_heat_flux` (default 1 here).
 
     Returns
     -------
     float
     """
+    order = _check_order(order)
     if side not in ("top", "bottom"):
         raise EnergyInputError(f"nusselt side must be 'top' or 'bottom', got {side!r}")
     bcs = check_bcs(bcs)
@@ -119,7 +240,7 @@ def nusselt(T: np.ndarray, k: Any, bcs: "TemperatureBCs", grid: Grid, side: str 
         if kmax - kmin > 1e-12 * kmax:
             raise EnergyInputError("nusselt: k varies over the grid; pass the reference conductivity k_ref")
         k_ref = float(kmax)
-    q = heat_flow(T, k, bcs, grid, face_mean)[side] / grid.lx
+    q = wall_heat_flow(T, k, bcs, grid, face_mean, order)[side] / grid.lx
     sign = 1.0 if side == "top" else -1.0
     return float(sign * q / (k_ref * delta_T / grid.ly))
 
@@ -143,4 +264,4 @@ def heat_content(T: np.ndarray, rhocp: Any, grid: Grid) -> float:
     return float(np.sum(rc * T) * grid.dx * grid.dy)
 
 
-__all__ = ["boundary_flux", "heat_flow", "nusselt", "heat_content"]
+__all__ = ["boundary_flux", "heat_flow", "wall_heat_flux", "wall_heat_flow", "nusselt", "heat_content"]
