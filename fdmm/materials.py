@@ -14,13 +14,38 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from fdmm.laws import PROPERTIES, PROPERTY_NAMES, Constant, Law, MaterialError, make_law
+from fdmm.laws import PROPERTIES, PROPERTY_NAMES, Constant, Law, MaterialError, ThermalExpansion, make_law
 from fdmm.spelling import closest
 
 
 def _suggest(word: str, allowed: Iterable[str]) -> str:
     close = closest(word, allowed)
     return f"did you mean {close!r}? " if close else ""
+
+
+def reference_density(density: Law, given: float | None = None) -> float | None:
+    """The reference density ``rho_ref`` of a material's ``rho Cp`` in a Boussinesq model.
+
+    Parameters
+    ----------
+    density : Law
+        The material's density law.
+    given : float, optional
+        The material's own ``reference_density``, which takes precedence.
+
+    Returns
+    -------
+    float or None
+        ``given``; else the ``thermal_expansion`` law's ``rho0``, or a ``constant`` law's
+        value when it is positive; ``None`` when none can be determined (density 0).
+    """
+    if given is not None:
+        return float(given)
+    if isinstance(density, ThermalExpansion):
+        return float(density.rho0)
+    if isinstance(density, Constant) and density.value > 0:
+        return float(density.value)
+    return None
 
 
 # ---------------------------------------------------------------------------
@@ -43,6 +68,9 @@ class Material:
         Default 0 W/m^3.
     expansivity : Law or float, optional
         Default 0 1/K.
+    reference_density : float, optional
+        ``rho_ref`` of ``rho Cp`` in a Boussinesq table (:func:`reference_density`); default:
+        from the density law.
     """
 
     name: str
@@ -52,6 +80,7 @@ class Material:
     heat_capacity: Law = Constant(1000.0)
     radiogenic_heat: Law = Constant(0.0)
     expansivity: Law = Constant(0.0)
+    reference_density: float | None = None
 
     def __post_init__(self) -> None:
         for prop in PROPERTY_NAMES:
@@ -59,6 +88,11 @@ class Material:
                 object.__setattr__(self, prop, make_law(prop, getattr(self, prop)))
             except MaterialError as exc:
                 raise MaterialError(f"material {self.name!r}, {prop}: {exc}", exc.problems) from None
+        ref = self.reference_density
+        number = isinstance(ref, (int, float)) and not isinstance(ref, bool)
+        if ref is not None and not (number and math.isfinite(ref) and ref > 0):
+            raise MaterialError(f"material {self.name!r}, reference_density: must be a finite number > 0, "
+                                f"got {ref!r}")
 
     def law(self, prop: str) -> Law:
         """The law of property ``prop``."""
@@ -103,6 +137,9 @@ class MaterialTable:
     ----------
     materials : sequence of Material
         In phase-id order (material ``i`` has phase id ``i``).
+    boussinesq : bool, optional
+        The energy equation's ``rho Cp`` (:meth:`rho_cp`) takes each material's reference
+        density instead of its density law (``physics.boussinesq``); default ``False``.
 
     Examples
     --------
@@ -111,7 +148,7 @@ class MaterialTable:
     array([3200., 3300., 3300.])
     """
 
-    def __init__(self, materials: Sequence[Material]) -> None:
+    def __init__(self, materials: Sequence[Material], boussinesq: bool = False) -> None:
         materials = tuple(materials)
         if not materials:
             raise MaterialError("a material table needs at least one material")
@@ -124,15 +161,18 @@ class MaterialTable:
             raise MaterialError(f"duplicate material names: {', '.join(dup)}")
         self._materials = materials
         self._index = {m.name: i for i, m in enumerate(materials)}
+        self.boussinesq = bool(boussinesq)
+        refs = [reference_density(m.density, m.reference_density) for m in materials]
+        self._rho_ref = np.array([np.nan if r is None else r for r in refs])
 
     @classmethod
     def from_config(cls, config) -> "MaterialTable":
-        """Build from a :class:`fdmm.config.ModelConfig` (its ``materials``, in id order)."""
+        """Build from a :class:`fdmm.config.ModelConfig` (its ``materials``, in id order; ``physics.boussinesq``)."""
         mats = []
         for mc in sorted(config.materials, key=lambda m: m.id):
             mats.append(Material(mc.name, mc.density, mc.viscosity, mc.conductivity, mc.heat_capacity,
-                                 mc.radiogenic_heat, mc.expansivity))
-        return cls(mats)
+                                 mc.radiogenic_heat, mc.expansivity, mc.reference_density))
+        return cls(mats, config.physics.boussinesq)
 
     # ----------------------------------------------------------- inspection
     @property
@@ -239,6 +279,40 @@ class MaterialTable:
                 values[mask] = v
             out[prop] = values
         return out
+
+    def rho_cp(self, phase, props: dict[str, np.ndarray]) -> np.ndarray:
+        """The volumetric heat capacity ``rho Cp`` of the energy equation on the markers.
+
+        Parameters
+        ----------
+        phase : array_like of int
+            Phase id of each marker.
+        props : dict of str to ndarray
+            The markers' properties (:meth:`evaluate`): ``heat_capacity``, and ``density`` unless
+            the table is Boussinesq.
+
+        Returns
+        -------
+        ndarray
+            ``density * heat_capacity``; in a Boussinesq table ``rho_ref * heat_capacity`` with each
+            phase's reference density (:func:`reference_density`), which does not vary with
+            temperature: the density law then enters the buoyancy only.
+
+        Raises
+        ------
+        MaterialError
+            Boussinesq, and a material present has no reference density (density 0 and no
+            ``reference_density``).
+        """
+        if not self.boussinesq:
+            return props["density"] * props["heat_capacity"]
+        phase = _integer_phase(phase, len(self), self.names)
+        rho = self._rho_ref[phase]
+        if np.isnan(rho).any():
+            mat = self._materials[int(phase[np.flatnonzero(np.isnan(rho))[0]])]
+            raise MaterialError(f"material {mat.name!r}: a Boussinesq model's rho Cp needs a reference density, "
+                                "and its density law gives none: give it a reference_density > 0")
+        return rho * props["heat_capacity"]
 
     def evaluate_property(self, prop: str, phase, T=None, P=None, e_II=None) -> np.ndarray:
         """One property; see :meth:`evaluate`."""

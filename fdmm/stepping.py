@@ -385,7 +385,7 @@ class Model:
             self.free_surface.sharpen(self, props["density"], out)
         if self.thermal:
             out.T = it.to_grid(m, "T", g, "centres")
-            out.rhocp = it.to_grid(m, props["density"] * props["heat_capacity"], g, "centres")
+            out.rhocp = it.to_grid(m, self.materials.rho_cp(m.fields["phase"], props), g, "centres")
             out.k = it.to_grid(m, props["conductivity"], g, "centres")
             for name in self.heating_fields:
                 setattr(out, name, it.to_grid(m, props[OPTIONAL_SOURCES[name]], g, "centres"))

@@ -314,7 +314,7 @@ def markers_temperature_step(model, fields, props: dict, res, dt: float) -> dict
     if d <= 0:
         m.fields["T"][:] += model.interpolator.to_markers(res.dT, grid, LOCATION, m)
         return {}
-    sub = subgrid_update(m, m.fields["T"], fields.T, res.dT, dt, props["density"] * props["heat_capacity"],
+    sub = subgrid_update(m, m.fields["T"], fields.T, res.dT, dt, model.materials.rho_cp(m.fields["phase"], props),
                          props["conductivity"], grid, model.interpolator, d, rhocp_grid=fields.rhocp,
                          walls=wall_temperatures(model.energy.bcs, grid))
     m.fields["T"][:] += sub.dT_markers

@@ -32,6 +32,7 @@ from pydantic import Field
 from fdmm.config.errors import problem
 from fdmm.config.values import Integer, MaterialName, Section, number_or_expression
 from fdmm.laws import Constant
+from fdmm.materials import reference_density
 
 #: ``C`` above which loading a model with a closed top warns. In the relaxation benchmark the
 #: rate is slow by about 2 C (2.1 % at C = 0.010, 18 % at 0.10; docs/free-surface.md): the
@@ -156,14 +157,31 @@ def sticky_air_criterion(config: Any) -> StickyAirCriterion | None:
 
 
 def check_zero_density(config: Any) -> None:
-    """A thermal model refuses a material of density 0: its rho Cp would vanish in the energy equation."""
-    if not config.physics.energy:
+    """The density of the energy equation's ``rho Cp`` (raise a located problem).
+
+    Without ``physics.boussinesq`` a thermal model refuses a material of density 0: its
+    ``rho Cp`` would vanish. With it ``rho Cp = rho_ref Cp`` and every material of a thermal
+    model needs a reference density (:func:`fdmm.materials.reference_density`); a
+    ``reference_density`` is refused without it, where it would change nothing.
+    """
+    ph = config.physics
+    for m in config.materials:
+        if m.reference_density is not None and not ph.boussinesq:
+            raise problem("a reference density is used by the Boussinesq energy equation only: set "
+                          "physics.boussinesq = true, or remove it (rho Cp then takes the density law)",
+                          f"materials.{m.name}.reference_density")
+    if not ph.energy:
         return
     for m in config.materials:
-        if isinstance(m.density, Constant) and m.density.value == 0.0:
+        if ph.boussinesq and reference_density(m.density, m.reference_density) is None:
+            raise problem("physics.boussinesq = true takes rho Cp of the energy equation from a reference "
+                          "density, and density 0 gives none: give this material a reference_density > 0 (e.g. "
+                          "that of the material it stands in for)", f"materials.{m.name}.reference_density")
+        if not ph.boussinesq and isinstance(m.density, Constant) and m.density.value == 0.0:
             raise problem("density 0 makes rho Cp zero in the energy equation of a thermal model (physics.energy "
-                          "= true); give it a small density (sticky air: e.g. 1 kg/m^3)",
-                          f"materials.{m.name}.density")
+                          "= true); give it a small density (sticky air: e.g. 1 kg/m^3), or set physics.boussinesq "
+                          "= true with a materials.NAME.reference_density (the density then enters the buoyancy "
+                          "only)", f"materials.{m.name}.density")
 
 
 def check_free_surface(config: Any) -> None:

@@ -12,6 +12,7 @@ from typing import Mapping
 import numpy as np
 
 from fdmm.laws import MaterialError, ThermalExpansion
+from fdmm.materials import reference_density
 
 
 def rayleigh_reference(material, temperature: Mapping,
@@ -20,7 +21,9 @@ def rayleigh_reference(material, temperature: Mapping,
 
     ``rho0``, ``alpha``: the material's ``thermal_expansion`` density law; ``dT``: mean
     bottom minus mean top temperature (both sides ``fixed``); ``H = y1 - y0``;
-    ``eta0`` and ``kappa0 = k / (rho0 Cp)``: the material's laws at the top temperature.
+    ``eta0`` and ``kappa0 = k / (rho_ref Cp)``: the material's laws at the top temperature,
+    ``rho_ref`` the density of ``rho Cp`` (``rho0``, or the material's ``reference_density`` in a
+    Boussinesq model, :func:`fdmm.materials.reference_density`).
     Returns those values and ``scale = Ra / |g|``; raises ``ValueError`` saying what is missing.
 
     Parameters
@@ -62,10 +65,11 @@ def rayleigh_reference(material, temperature: Mapping,
         raise ValueError(f"reference properties of {material.name!r} at the top temperature must be positive "
                          f"(eta0 = {eta0:g}, k = {k0:g}, Cp = {cp0:g})")
     H = y1 - y0
-    kappa0 = k0 / (dens.rho0 * cp0)
+    rho_ref = reference_density(dens, material.reference_density)
+    kappa0 = k0 / (rho_ref * cp0)
     scale = dens.rho0 * dens.alpha * dT * H ** 3 / (kappa0 * eta0)
     return {"rho0": dens.rho0, "alpha": dens.alpha, "dT": dT, "H": H, "eta0": eta0, "kappa0": kappa0,
-            "T_top": sides["top"], "scale": scale}
+            "rho_ref": rho_ref, "T_top": sides["top"], "scale": scale}
 
 
 def rayleigh_number(config) -> float:
@@ -73,7 +77,7 @@ def rayleigh_number(config) -> float:
 
     Reference values are those of the background material (its ``thermal_expansion``
     density law for ``rho0`` and ``alpha``; viscosity ``eta0`` and diffusivity
-    ``kappa0 = k / (rho0 Cp)`` at the top temperature), ``dT`` the bottom minus the top
+    ``kappa0 = k / (rho_ref Cp)`` at the top temperature, :func:`rayleigh_reference`), ``dT`` the bottom minus the top
     temperature and ``H`` the box height. For a nondimensional model given by
     ``physics.rayleigh`` this returns that number (gravity was derived from it);
     for other models (SI too) it is computed from their gravity.

@@ -213,6 +213,9 @@ class PhysicsConfig(Section):
         "pressure", description="Adiabatic term with the dynamic pressure or hydrostatic (-rho g.v).")
     rayleigh: float | None = Field(None, gt=0.0, description="Rayleigh number (nondimensional models; sets "
                                                              "gravity).")
+    boussinesq: bool = Field(False, description=(
+        "Boussinesq energy equation: rho Cp = rho_ref Cp with each material's reference_density (constant in "
+        "T); the density law enters the buoyancy only, and density 0 is allowed (docs/thermal.md)."))
     eta_min: float | None = Field(None, gt=0.0, allow_inf_nan=False, description=(
         "Viscosity cut-off (Pa s in SI): markers' viscosities below it are raised to it before they reach "
         "the grid; the diagnostics count them (eta_cut_min)."))
@@ -270,6 +273,7 @@ class MaterialConfig(Section):
     id : int
         Phase id (position in the file, from 0).
     density, viscosity, conductivity, heat_capacity, radiogenic_heat, expansivity : fdmm.laws.Law
+    reference_density : float or None
     temperature : float or Expression or None
         Initial temperature of the material (``None``: the model default).
     shear_modulus : float or None
@@ -281,6 +285,9 @@ class MaterialConfig(Section):
     name: str = Field(validation_alias="#name", exclude=True)
     id: int = Field(validation_alias="#id", exclude=True)
     density: Density = Field(description="Density.")
+    reference_density: float | None = Field(None, gt=0.0, description=(
+        "rho_ref of rho Cp with physics.boussinesq = true (kg/m^3 in SI); default: the density law's rho0 or "
+        "its constant value; needed where the density is 0."))
     viscosity: Viscosity = Field(description="Viscosity.")
     conductivity: Conductivity = Field(None, validate_default=True, description="Conductivity; default 3 (SI), 1.")
     heat_capacity: HeatCapacity = Field(None, validate_default=True, description="Heat capacity; default 1000 (SI), 1.")
@@ -302,7 +309,6 @@ class MaterialConfig(Section):
             return v
         dens = info.data.get("density")
         return Constant(dens.alpha if isinstance(dens, ThermalExpansion) else 0.0)
-
 
 
 def _material_key(name: str) -> str:
