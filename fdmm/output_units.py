@@ -33,7 +33,8 @@ SURFACE_ARRAY_UNITS: dict[str, str] = {"x": "m", "height": "m", "topography": "m
 #: SI unit of each ``diagnostics.csv`` column (:data:`fdmm.stepping.DIAGNOSTIC_COLUMNS`).
 DIAGNOSTIC_UNITS: dict[str, str] = {
     "step": "1", "time": "s", "dt": "s", "vrms": "m/s", "vmax": "m/s", "markers": "1", "markers_added": "1",
-    "markers_removed": "1", "stokes_residual": "1", "stokes_iterations": "1",
+    "markers_removed": "1", "stokes_residual": "1", "stokes_iterations": "1", "markers_added_support": "1",
+    "support_fallback": "1",
     **{f"t_{phase}": "s (wall clock)" for phase in ("properties", "to_grid", "solve", "energy", "to_markers",
                                                      "advect", "population", "output")},
     "repeats": "1", "T_mean": "K", "T_max_change": "K", "heat_content": "J/m", "nu_top": "1", "nu_bottom": "1",

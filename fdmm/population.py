@@ -10,6 +10,17 @@ Rule (applied after advection, every step):
   rings of neighbouring cells.
 * A cell with more than ``max_per_cell`` markers loses randomly chosen markers down
   to ``max_per_cell``.
+* Given the run's interpolator, every support it interpolates over is checked last, for
+  every location (nodes, centres, vx and vy points): a point whose support holds fewer
+  than the scheme's ``min_support_markers`` (1; 3 for ``mls``) receives the missing
+  markers at random positions in the inner half of its support (each copying the
+  nearest marker's fields), so :meth:`~interpolators.base.Interpolator.to_grid` never
+  meets an empty support. Cell counts alone do not ensure it: the support of a point
+  next to a wall can cover only part of its cell (:mod:`fdmm.population_support`). A
+  scheme that does not describe its support (``support()`` is None) is checked with
+  its own weights instead and gets one marker on each empty point (the fallback).
+  These markers are counted in ``added`` and, apart, in ``added_support`` and
+  ``support_fallback``; they may take a cell a few markers past ``max_per_cell``.
 
 Randomness comes from the ``numpy.random.Generator`` passed in, so a run with a
 saved generator state (a checkpoint) repeats exactly.
@@ -22,6 +33,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from fdmm import population_support as supports
 from fdmm.grid import Grid
 from fdmm.kernels import parallel_njit
 from fdmm.markers import Markers
@@ -32,7 +44,23 @@ OUTSIDE_RULES: tuple[str, ...] = ("remove", "clamp")
 
 @dataclass
 class PopulationReport:
-    """What one population-control pass did."""
+    """What one population-control pass did.
+
+    Attributes
+    ----------
+    added : int
+        Markers added, for cells and for supports.
+    removed_outside, removed_crowded, clamped : int
+        Markers removed outside the domain or from over-full cells, clamped to a wall.
+    min_count, max_count : int
+        Fewest and most markers in a cell after the pass.
+    added_support : int
+        Of ``added``: markers added where a support of the interpolator held fewer than
+        its ``min_support_markers`` after the cells were filled.
+    support_fallback : int
+        Of ``added_support``: markers put on the empty points of a scheme that does not
+        describe its support (found from its weights).
+    """
 
     added: int = 0
     removed_outside: int = 0
@@ -40,6 +68,8 @@ class PopulationReport:
     clamped: int = 0
     min_count: int = 0
     max_count: int = 0
+    added_support: int = 0
+    support_fallback: int = 0
 
     @property
     def removed(self) -> int:
@@ -85,8 +115,76 @@ def _cell_ids(grid: Grid, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return iy * (grid.nx - 1) + ix
 
 
+def _append_copies(markers: Markers, grid: Grid, xq: np.ndarray, yq: np.ndarray,
+                   cells: np.ndarray | None = None, counts: np.ndarray | None = None,
+                   query_cells: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+    """Append markers at ``xq, yq``, each copying every field of the nearest existing marker.
+
+    ``cells`` and ``counts`` (the markers' grid cells and the markers per cell) and
+    ``query_cells`` (the cells ``(ix, iy)`` the search starts from, default those holding
+    ``xq, yq``) are computed when not given.
+    """
+    x, y = markers.x, markers.y
+    if x.size == 0:
+        raise ValueError("no markers left to copy properties from")
+    ncx, ncy = grid.nx - 1, grid.ny - 1
+    if cells is None or counts is None:
+        cells = _cell_ids(grid, x, y)
+        counts = np.bincount(cells, minlength=ncx * ncy)
+    order = np.argsort(cells, kind="stable")
+    cell_start = np.zeros(ncx * ncy + 1, dtype=np.int64)
+    np.cumsum(counts, out=cell_start[1:])
+    qix, qiy = grid.cell_of(xq, yq) if query_cells is None else query_cells
+    src = np.empty(xq.size, dtype=np.int64)
+    _nearest_source(xq, yq, qix, qiy, x, y, order, cell_start, ncx, ncy, src)
+    markers.append(xq, yq, {name: arr[src] for name, arr in markers.fields.items()})
+
+
+def _fill_supports(markers: Markers, grid: Grid, interpolator, rng: np.random.Generator,
+                   rep: PopulationReport, counts: np.ndarray) -> np.ndarray:
+    """Add markers where a support of ``interpolator`` holds fewer than it needs (module docstring).
+
+    Locations are done one after the other, each seeing the markers added for the ones
+    before; adding markers never empties a support, so all hold enough at the end.
+    Returns ``counts`` (markers per cell) with the added markers.
+    """
+    cap = int(getattr(interpolator, "min_support_markers", 1))
+    if cap < 1:
+        raise ValueError(f"interpolator {interpolator.name!r}: min_support_markers must be >= 1, got {cap}")
+    bins = None
+    for loc in supports.SUPPORT_LOCATIONS:
+        shape = interpolator.support(grid, loc)
+        if shape is None:
+            empty = supports.empty_by_weights(interpolator, markers.x, markers.y, grid, loc)
+            if empty.any():
+                xp, yp = grid.axes(loc)
+                jj, ii = np.nonzero(empty)
+                _append_copies(markers, grid, xp[ii].astype(np.float64), yp[jj].astype(np.float64))
+                rep.support_fallback += int(ii.size)
+                rep.added_support += int(ii.size)
+                bins = None
+            continue
+        shape = supports.check_support(shape, grid, loc, interpolator.name)
+        if bins is None:  # rebuilt after markers were added
+            bins = supports.marker_bins(markers.x, markers.y, grid)
+        need = cap - supports.support_counts(markers.x, markers.y, bins, loc, shape, cap)
+        total = int(need.sum())
+        if total:
+            xq, yq = supports.sample_in_supports(grid, loc, shape, need, rng)
+            _append_copies(markers, grid, xq, yq)
+            rep.added_support += total
+            bins = None
+    rep.added += rep.added_support
+    if not rep.added_support:
+        return counts
+    n = len(markers)  # the new markers are the last ones
+    new = _cell_ids(grid, markers.x[n - rep.added_support:], markers.y[n - rep.added_support:])
+    return counts + np.bincount(new, minlength=counts.size)
+
+
 def control_population(markers: Markers, grid: Grid, min_per_cell: int, max_per_cell: int,
-                       rng: np.random.Generator, outside: str = "remove") -> PopulationReport:
+                       rng: np.random.Generator, outside: str = "remove",
+                       interpolator=None) -> PopulationReport:
     """Apply the population rules (module docstring) to ``markers`` in place.
 
     Parameters
@@ -99,6 +197,10 @@ def control_population(markers: Markers, grid: Grid, min_per_cell: int, max_per_
         Source of the new markers' positions and of the choice of removed markers.
     outside : {"remove", "clamp"}
         Rule for markers outside the domain.
+    interpolator : interpolators.base.Interpolator, optional
+        The run's marker -> grid scheme: given, every point's support is filled to the
+        scheme's ``min_support_markers`` after the cells are (module docstring); without
+        it only cell counts are controlled.
 
     Returns
     -------
@@ -148,20 +250,15 @@ def control_population(markers: Markers, grid: Grid, min_per_cell: int, max_per_
     need = np.maximum(min_per_cell - counts, 0)
     total = int(need.sum())
     if total:
-        if x.size == 0:
-            raise ValueError("no markers left to copy properties from")
         target = np.repeat(np.arange(ncx * ncy), need)
         tix, tiy = target % ncx, target // ncx
         xq = grid.x0 + (tix + rng.random(total)) * grid.dx
         yq = grid.y0 + (tiy + rng.random(total)) * grid.dy
-        order = np.argsort(cells, kind="stable")
-        cell_start = np.zeros(ncx * ncy + 1, dtype=np.int64)
-        np.cumsum(counts, out=cell_start[1:])
-        src = np.empty(total, dtype=np.int64)
-        _nearest_source(xq, yq, tix.astype(np.int64), tiy.astype(np.int64), x, y, order, cell_start, ncx, ncy, src)
-        markers.append(xq, yq, {name: arr[src] for name, arr in markers.fields.items()})
+        _append_copies(markers, grid, xq, yq, cells, counts, (tix.astype(np.int64), tiy.astype(np.int64)))
         rep.added = total
         counts = counts + need
+    if interpolator is not None:
+        counts = _fill_supports(markers, grid, interpolator, rng, rep, counts)
     rep.min_count = int(counts.min()) if counts.size else 0
     rep.max_count = int(counts.max()) if counts.size else 0
     return rep

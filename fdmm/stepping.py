@@ -61,7 +61,7 @@ DIAGNOSTIC_COLUMNS = [
     "heat_content_start", "subgrid_max_change", "steady_change", "eta_cut_min", "eta_cut_max",
     "nonlinear_iterations", "nonlinear_residual", "nonlinear_unconverged", "nonlinear_inner",
     "topography_max", "topography_min", "topography_mean", "surface_eroded", "surface_deposited",
-    "stokes_iterations",
+    "stokes_iterations", "markers_added_support", "support_fallback",
 ]
 #: Most repeats of a step's energy solve with a proportionally smaller ``dt``.
 MAX_REPEATS = 20
@@ -210,7 +210,7 @@ class Model:
         """
         lo = self.min_per_cell if min_per_cell is None else int(min_per_cell)
         report = control_population(self.markers, self.grid, lo, max(lo, self.max_per_cell), self.rng,
-                                    self.config.markers.outside)
+                                    self.config.markers.outside, self.interpolator)
         self.markers.sort(self.grid)
         return report
 
@@ -569,7 +569,7 @@ class Model:
         self.markers.moved()
         c6 = time.perf_counter()
         pop = control_population(self.markers, self.grid, self.min_per_cell, self.max_per_cell, self.rng,
-                                 self.config.markers.outside)
+                                 self.config.markers.outside, self.interpolator)
         self.markers.sort(self.grid)
         if self.free_surface is not None:  # the surface moves with the markers; erosion, sedimentation
             self.free_surface.finish(sol, self.markers, dt)
@@ -587,6 +587,7 @@ class Model:
         row.update({
             "step": self.step, "time": self.time, "dt": dt, "vrms": sol.vrms(), "vmax": sol.vmax(),
             "markers": len(self.markers), "markers_added": pop.added, "markers_removed": pop.removed,
+            "markers_added_support": pop.added_support, "support_fallback": pop.support_fallback,
             "stokes_residual": sol.residual, "stokes_iterations": sol.info.get("iterations"), "t_properties": c1 - c0, "t_to_grid": c2 - c1, "t_solve": c3 - c2,
             "t_energy": c4 - c3, "t_to_markers": c5 - c4, "t_advect": c6 - c5, "t_population": c7 - c6,
             "nonlinear_iterations": nonlinear.iterations, "nonlinear_residual": nonlinear.residuals[-1],

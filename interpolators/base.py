@@ -34,7 +34,7 @@ same with the nearest grid point (``"empty_markers_filled"``, ``"empty_markers"`
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, ClassVar, Mapping
+from typing import Any, ClassVar, Mapping, NamedTuple
 
 import numpy as np
 
@@ -52,6 +52,32 @@ EMPTY_POLICIES: tuple[str, ...] = ("error", "nearest")
 
 #: Index cells per grid cell used by the interpolators (every location's points on index-cell corners).
 INDEX_REFINE = 2
+
+#: Shapes of a to-grid support (:class:`Support`).
+SUPPORT_KINDS: tuple[str, ...] = ("ellipse", "box")
+
+
+class Support(NamedTuple):
+    """The to-grid support of every point of one location (:meth:`Interpolator.support`).
+
+    The support of point ``(i, j)`` at ``(xp[i], yp[j])`` is the open region
+    ``(u / rx[i])**2 + (v / ry[j])**2 < 1`` (``kind = "ellipse"``) or
+    ``max(|u| / rx[i], |v| / ry[j]) < 1`` (``kind = "box"``) of the offsets ``(u, v)``
+    from the point, cut by the domain's walls; a marker in it has positive weight.
+
+    Attributes
+    ----------
+    kind : {"ellipse", "box"}
+        Shape of the support.
+    rx : ndarray
+        Semi-axis along x of each column of points (length ``xp.size``).
+    ry : ndarray
+        Semi-axis along y of each row of points (length ``yp.size``).
+    """
+
+    kind: str
+    rx: np.ndarray
+    ry: np.ndarray
 
 
 # ----------------------------------------------------------------------------
@@ -163,6 +189,10 @@ class Interpolator:
         markers are refined together (tests assert the fitted slope against these).
     convergence_layout : str
         Class attribute: marker layout for which ``order_to_grid`` holds.
+    min_support_markers : int
+        Class attribute: fewest markers the to-grid support of a point needs (1: a
+        weighted mean; MLS: 3 for its linear fit); population control
+        (:mod:`fdmm.population`) adds markers where a support holds fewer.
     """
 
     name: ClassVar[str] = ""
@@ -175,6 +205,7 @@ class Interpolator:
     order_to_grid: ClassVar[float] = 2.0
     order_to_markers: ClassVar[float] = 2.0
     convergence_layout: ClassVar[str] = "regular"
+    min_support_markers: ClassVar[int] = 1
 
     def __init__(self, params: InterpolatorParameters | None = None, **overrides: Any) -> None:
         if params is None:
@@ -207,6 +238,23 @@ class Interpolator:
     def __repr__(self) -> str:
         args = ", ".join(f"{f.name}={getattr(self.params, f.name)!r}" for f in dataclasses.fields(self.params))
         return f"{type(self).__name__}({args})"
+
+    def support(self, grid: Grid, location: str) -> Support | None:
+        """The to-grid support of every point of ``location``, for population control.
+
+        Parameters
+        ----------
+        grid : Grid
+        location : {"nodes", "centres", "vx", "vy"}
+
+        Returns
+        -------
+        Support or None
+            None (the default, e.g. for a plugin scheme) where the scheme does not describe
+            its support: population control then finds empty supports from the scheme's own
+            weights (:meth:`_gather` with unit values) and counts them as a fallback.
+        """
+        return None
 
     # ------------------------------------------------------------- validation
     @staticmethod

@@ -25,11 +25,12 @@ import dataclasses
 import math
 from typing import ClassVar, Literal
 
+import numpy as np
 from numba import njit, prange
 
 from fdmm.interpolators import register
 from fdmm.interpolators._kernels import FASTMATH, block_range
-from fdmm.interpolators.base import Interpolator, lattice
+from fdmm.interpolators.base import Interpolator, Support, lattice
 from fdmm.interpolators.parameters import InterpolatorParameters
 from fdmm.kernels import parallel_njit
 
@@ -146,6 +147,22 @@ class MIC(Interpolator):
     def _setup(self) -> None:
         # stencil half-width in grid cells, fixed at construction
         self._half_width = 1.0 if self.params.stencil == "4-cell" else 0.5
+
+    def support(self, grid, location) -> Support:
+        """The stencil boxes: half-widths ``hw dx``, ``hw dy`` (``hw`` 1 or 1/2), shrunk next to the walls.
+
+        The 4-cell stencil's edge has zero weight (an open box); the 1-cell stencil's edge
+        counts, so its open box is a slight under-estimate.
+        """
+        xp, yp = grid.axes(self._check_location(location))
+        symmetric = self.params.boundary == "symmetric"
+        hw = self._half_width
+
+        def axis(p, lo, hi, d):
+            t = np.minimum(p - lo, hi - p) / d
+            return np.where(symmetric & (t > 1e-9) & (t < hw), t, hw) * d
+
+        return Support("box", axis(xp, grid.x0, grid.x1, grid.dx), axis(yp, grid.y0, grid.y1, grid.dy))
 
     def _gather(self, xs, ys, vs, index, grid, location, averaging, out, wsum) -> None:
         xp, yp, offx, offy = lattice(grid, location, index.refine)

@@ -44,7 +44,7 @@ from numba import njit, prange
 
 from fdmm.interpolators import register
 from fdmm.interpolators._kernels import FASTMATH, block4_start, block_range, point_range
-from fdmm.interpolators.base import Interpolator, lattice
+from fdmm.interpolators.base import Interpolator, Support, lattice
 from fdmm.interpolators.errors import ParameterError
 from fdmm.interpolators.parameters import InterpolatorParameters
 from fdmm.kernels import parallel_njit
@@ -385,6 +385,14 @@ class MLS(Interpolator):
     order_to_grid: ClassVar[float] = 2.0
     order_to_markers: ClassVar[float] = 2.0
     convergence_layout: ClassVar[str] = "jittered"
+    #: Three markers (not on one line) for the linear fit; fewer give the Shepard value.
+    min_support_markers: ClassVar[int] = 3
+
+    def support(self, grid, location) -> Support:
+        """The discs of radius :meth:`support_radius` around the points (cut by the walls)."""
+        xp, yp = grid.axes(self._check_location(location))
+        radius = self.support_radius(grid)
+        return Support("ellipse", np.full(xp.size, radius), np.full(yp.size, radius))
 
     def support_radius(self, grid) -> float:
         """To-grid support radius ``2 h_factor max(dx, dy)``."""

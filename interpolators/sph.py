@@ -14,7 +14,7 @@ import numpy as np
 
 from fdmm.grid import Grid
 from fdmm.interpolators._kernels import SPHEntryPoints
-from fdmm.interpolators.base import Interpolator, fixed_stencil_fits, lattice, wall_scales
+from fdmm.interpolators.base import Interpolator, Support, fixed_stencil_fits, lattice, wall_scales
 from fdmm.interpolators.errors import ParameterError
 from fdmm.interpolators.parameters import InterpolatorParameters
 
@@ -102,6 +102,14 @@ class SPHInterpolator(Interpolator):
     def support_radius(self, grid: Grid) -> float:
         """To-grid support radius ``R = q_max * h``."""
         return self.support_q() * self.smoothing_length(grid)
+
+    def support(self, grid: Grid, location: str) -> Support:
+        """The discs of radius ``R``, as ellipses ending at a wall ``d < R`` away with ``boundary = "symmetric"``."""
+        xp, yp = grid.axes(self._check_location(location))
+        radius = self.support_radius(grid)
+        symmetric = self.params.boundary == "symmetric"
+        return Support("ellipse", radius / wall_scales(xp, grid.x0, grid.x1, radius, symmetric),
+                       radius / wall_scales(yp, grid.y0, grid.y1, radius, symmetric))
 
     def kernel(self, r, h: float) -> np.ndarray:
         """Normalised 2-D kernel ``W(r, h) = a_D f(r / h)`` for ``r < q_max h``, else 0."""
