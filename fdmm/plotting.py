@@ -279,12 +279,13 @@ def _isotherms(draw: ImageDraw.ImageDraw, box: _Box, points, values: np.ndarray)
             draw.line(list(zip(px.tolist(), py.tolist())), fill="black", width=1)
 
 
-def png_bytes(rgb: np.ndarray, level: int = 3) -> bytes:
+def png_bytes(rgb: np.ndarray, level: int = 1) -> bytes:
     """An 8-bit RGB PNG of ``rgb`` (``height x width x 3``, ``uint8``): no row filter, zlib at ``level``.
 
     Pillow's PNG encoder picks a filter per row adaptively, which cost 26-36 ms for a 1494 x 440
-    snapshot at every compression level; unfiltered rows with zlib level 3 took 10 ms and 90 kB
-    (Pillow's level 6: 46 ms, 77 kB). zlib runs without the GIL, beside the time loop.
+    snapshot at every compression level; unfiltered rows with zlib level 1 took 7.6 ms and 117 kB,
+    level 3 10 ms and 90 kB (Pillow's level 6: 46 ms, 77 kB). zlib runs without the GIL, beside
+    the time loop.
     """
     rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
     if rgb.ndim != 3 or rgb.shape[2] != 3:
