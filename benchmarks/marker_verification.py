@@ -19,7 +19,8 @@ summary of the orders, and for SolVI the relative pressure error ``Linf(p) / max
 
 Schemes are given as ``NAME`` or ``NAME:key=value[,key=value]`` (interpolator parameters, as in a
 model file's ``[interpolator]`` section); the default is every registered scheme
-(``interpolators.available()``) plus ``mic:stencil=1-cell``. Cases: ``solcx``, ``solkz``,
+(``interpolators.available()``) plus ``mic:stencil=1-cell`` and
+``mic:stencil=1-cell,weighting=quadrant``. Cases: ``solcx``, ``solkz``,
 ``solvi-R`` with R the inclusion radius (default ``solvi-0.2`` and ``solvi-0.5``).
 """
 
@@ -36,8 +37,8 @@ import numpy as np
 
 from fdmm import interpolators
 from fdmm.interpolators.errors import EmptySupportError
-from fdmm.verification.cases import get as get_case
-from fdmm.verification.fd import marker_materials, observed_orders, run_case
+from fdmm.verification.cases import CaseError, get as get_case
+from fdmm.verification.fd import marker_materials, observed_orders, parse_interpolator, run_case
 
 DEFAULT_CASES = ["solkz", "solcx", "solvi-0.2", "solvi-0.5"]
 FIELDS = ("vx", "vy", "p")
@@ -49,36 +50,29 @@ PAPER_REL = 0.16
 FAR = 0.1
 
 
+#: The 1-cell MIC variants added after ``mic`` to the default schemes: Duretz et al.'s stencil, and the
+#: same stencil with the quadrants' area weights (equal shares across a grid-aligned jump; SolCx).
+MIC_VARIANTS = ("mic:stencil=1-cell", "mic:stencil=1-cell,weighting=quadrant")
+
+
 def default_schemes() -> list[str]:
-    """Every registered scheme, with ``mic:stencil=1-cell`` right after ``mic``."""
+    """Every registered scheme, with the :data:`MIC_VARIANTS` right after ``mic``."""
     out = []
     for name in interpolators.available():
         out.append(name)
         if name == "mic":
-            out.append("mic:stencil=1-cell")
+            out.extend(MIC_VARIANTS)
     return out
-
-
-def _value(text: str):
-    for conv in (int, float):
-        try:
-            return conv(text)
-        except ValueError:
-            pass
-    return {"true": True, "false": False}.get(text.lower(), text)
 
 
 def parse_scheme(spec: str) -> tuple[str, dict | None]:
     """``"NAME[:k=v,...]"`` -> ``(name, params or None)``; the name must be registered."""
-    name, _, rest = spec.partition(":")
-    params = {}
-    for item in filter(None, rest.split(",")):
-        key, eq, val = item.partition("=")
-        if not eq:
-            raise SystemExit(f"scheme {spec!r}: parameter {item!r} is not key=value")
-        params[key.strip()] = _value(val.strip())
-    interpolators.create(name, params or None)  # unknown names / parameters fail before any work
-    return name, params or None
+    try:
+        name, params = parse_interpolator(spec)
+    except CaseError as exc:
+        raise SystemExit(str(exc)) from None
+    interpolators.create(name, params)  # unknown names / parameters fail before any work
+    return name, params
 
 
 def parse_case(spec: str) -> tuple[str, dict]:
@@ -259,7 +253,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[51, 101, 201], help="basic nodes per side")
     ap.add_argument("--schemes", nargs="+", default=None,
-                    help="NAME or NAME:key=value,... (default: every registered scheme plus mic:stencil=1-cell)")
+                    help="NAME or NAME:key=value,... (default: every registered scheme plus the 1-cell mic variants)")
     ap.add_argument("--cases", nargs="+", default=DEFAULT_CASES, help="solcx, solkz, solvi-R (default: %(default)s)")
     ap.add_argument("--per-cell", type=int, default=25, help="markers per cell (default 25)")
     ap.add_argument("--layout", default="random", choices=["regular", "jittered", "random"])

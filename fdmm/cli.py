@@ -304,8 +304,9 @@ def _add_verify(sub) -> None:
     v.add_argument("--sampling", default="harmonic", choices=["harmonic", "arithmetic", "geometric", "point"],
                    help="how viscosity is put on the grid: control-volume mean (default harmonic) or point values")
     v.add_argument("--interpolator", default=None,
-                   help="carry the properties on markers and move them to the grid with this scheme "
-                   "(see fdmm interpolators); default: define them directly on the grid")
+                   help="carry the properties on markers and move them to the grid with this scheme, NAME or "
+                   "NAME:key=value,... (see fdmm interpolators; e.g. mic:stencil=1-cell,weighting=quadrant); "
+                   "default: define them directly on the grid")
     v.add_argument("--markers-per-cell", type=_count(1), default=16, help="markers in each cell, in total (default 16)")
     v.add_argument("--seed", type=_count(0), default=0, help="marker seeding seed (default 0)")
     v.add_argument("--layout", default="random", choices=["regular", "jittered", "random"],

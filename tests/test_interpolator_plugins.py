@@ -80,7 +80,8 @@ def test_plugin_is_discovered_and_usable(plugin_on_path):
     assert interpolators.get("mic") is MIC  # the built-in keeps its name
 
     entry = next(e for e in interpolators.describe() if e["name"] == "mic-half")
-    assert entry["parameters"] == {"empty": "error", "stencil": "1-cell", "boundary": "symmetric"}
+    assert entry["parameters"] == {"empty": "error", "stencil": "1-cell", "boundary": "symmetric",
+                                   "weighting": "marker"}
     assert "fdmm-test-plugin" in entry["origin"]
 
     grid = Grid(9, 9)

@@ -84,13 +84,14 @@ def test_best_scheme_within_factor_3_of_grid_defined(case_key):
 
 
 #: SolCx pressure with markers against the harmonic grid-defined error, 101 nodes: the best scheme
-#: (mic 1-cell) measured 13-16x (seeds 0-4; docs/marker-verification.md). Markers put the grid-aligned
-#: 1e6 viscosity step on the grid at first order, so the factor-3 criterion is not met here: this
-#: bound guards the measured state against regressions until the marker layer improves.
+#: that weights markers by their count (mic 1-cell) measured 13-16x (seeds 0-4;
+#: docs/marker-verification.md): random markers give the two sides of the grid-aligned 1e6 step unequal
+#: shares at the nodes on it. This bound guards that measured state of the classical schemes; mic
+#: 1-cell with ``weighting = "quadrant"`` meets the factor 3 (1.5x; tests/test_solcx_markers.py).
 SOLCX_PRESSURE_RATIO_MEASURED = 20.0
 
 
-def test_solcx_pressure_against_harmonic_grid_definition():
+def test_solcx_pressure_of_count_weighted_schemes_against_harmonic_grid_definition():
     data = _acceptance("solcx")
     sid, best = _best(data, "p")
     ratio = best / data["grid"]["harmonic"]["p"]["L1"]

@@ -146,6 +146,46 @@ def grid_materials(case: Case, grid: Grid, sampling: str = "harmonic", subsample
     return mat
 
 
+def _spec_value(text: str):
+    """A ``key=value`` value: int, float, true/false, else the string."""
+    for conv in (int, float):
+        try:
+            return conv(text)
+        except ValueError:
+            pass
+    return {"true": True, "false": False}.get(text.lower(), text)
+
+
+def parse_interpolator(spec: str) -> tuple[str, dict | None]:
+    """Split an interpolator spec ``"NAME[:key=value[,key=value]]"`` into name and parameters.
+
+    Parameters
+    ----------
+    spec : str
+        E.g. ``"mic"`` or ``"mic:stencil=1-cell,weighting=quadrant"`` (the parameters of a
+        model file's ``[interpolator]`` section; numbers and ``true``/``false`` are converted).
+
+    Returns
+    -------
+    name : str
+    params : dict or None
+        None when the spec names no parameter.
+
+    Raises
+    ------
+    CaseError
+        For an item that is not ``key=value``.
+    """
+    name, _, rest = str(spec).partition(":")
+    params = {}
+    for item in filter(None, (t.strip() for t in rest.split(","))):
+        key, eq, val = item.partition("=")
+        if not eq or not key.strip():
+            raise CaseError(f"interpolator {spec!r}: parameter {item!r} is not key=value")
+        params[key.strip()] = _spec_value(val.strip())
+    return name.strip(), params or None
+
+
 def marker_materials(case: Case, grid: Grid, interpolator: str = "mic", markers_per_cell: int = 16,
                      seed: int = 0, layout: str = "random", averaging: str = "harmonic",
                      interpolator_params: dict | None = None, **params) -> tuple[dict[str, np.ndarray], dict]:
@@ -154,7 +194,8 @@ def marker_materials(case: Case, grid: Grid, interpolator: str = "mic", markers_
     Markers are seeded (``markers_per_cell`` in each cell, ``layout``, ``seed``), get the
     case's viscosity and density at their positions, and the chosen scheme moves them to
     the grid: viscosity to nodes and centres with ``averaging``, density to the vx and vy
-    points (arithmetic).
+    points (arithmetic). ``interpolator`` may carry parameters, ``"NAME:key=value,..."``
+    (:func:`parse_interpolator`); ``interpolator_params`` override them.
 
     Returns
     -------
@@ -173,7 +214,9 @@ def marker_materials(case: Case, grid: Grid, interpolator: str = "mic", markers_
     m.sort(grid)
     eta = np.broadcast_to(case.viscosity(m.x, m.y, **p), m.x.shape).astype(float)
     rho = np.broadcast_to(case.density(m.x, m.y, **p), m.x.shape).astype(float)
-    scheme = interpolators.create(interpolator, interpolator_params)
+    name, spec_params = parse_interpolator(interpolator)
+    merged = {**(spec_params or {}), **(interpolator_params or {})}
+    scheme = interpolators.create(name, merged or None)
     t1 = time.perf_counter()
     mat = {
         "eta_s": scheme.to_grid(m, eta, grid, "nodes", averaging),
@@ -182,7 +225,8 @@ def marker_materials(case: Case, grid: Grid, interpolator: str = "mic", markers_
         "rho_vy": scheme.to_grid(m, rho, grid, "vy"),
     }
     t2 = time.perf_counter()
-    info = {"markers": len(m), "interpolator": scheme.name, "averaging": averaging, "layout": layout, "seed": seed,
+    info = {"markers": len(m), "interpolator": scheme.name, "interpolator_params": merged or None,
+            "averaging": averaging, "layout": layout, "seed": seed,
             "seed_s": t1 - t0, "to_grid_s": t2 - t1,
             "diagnostics": {k: v for k, v in scheme.diagnostics.items() if np.isscalar(v)}}
     return mat, info
@@ -208,8 +252,9 @@ def run_case(name: str, nx: int, ny: int | None = None, backend: str = "auto", m
         Grid sampling of the viscosity when neither ``materials`` nor ``interpolator`` is given
         (see :func:`grid_materials`).
     interpolator : str, optional
-        Carry the properties on markers and move them to the grid with this scheme
-        (:func:`marker_materials`, with ``markers_per_cell``, ``seed``, ``layout``, ``averaging``).
+        Carry the properties on markers and move them to the grid with this scheme, ``NAME`` or
+        ``NAME:key=value,...`` (:func:`marker_materials`, with ``markers_per_cell``, ``seed``,
+        ``layout``, ``averaging``).
     **params
         Case parameters (e.g. ``radius`` for SolVI).
 
@@ -249,6 +294,7 @@ def run_case(name: str, nx: int, ny: int | None = None, backend: str = "auto", m
     }
     if marker_info:
         result["markers"] = marker_info
+        result["interpolator_params"] = marker_info["interpolator_params"]
 
     return result, sol
 
