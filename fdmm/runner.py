@@ -533,7 +533,7 @@ class Runner:
             name = "SIGTERM" if signum == signal.SIGTERM else "Ctrl-C"
             return f"interrupted ({name}): a checkpoint was written"
         if steady:
-            return "steady state reached (time.steady_tolerance)"
+            return f"steady state reached (time.steady_tolerance): {self.steady.report()}"
         if total is not None and m.step >= total:
             return f"{steps} step(s) as asked (--steps)" if steps is not None else f"time.steps = {total} reached"
         units = m.config.units

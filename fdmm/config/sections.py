@@ -464,8 +464,8 @@ class TimeConfig(Section):
     that keeps the largest temperature change below ``max_temperature_change``.
     With ``steady_tolerance`` set the run also stops at a steady state: when the
     means of the Nusselt numbers and vrms over the last ``steady_window`` steps and
-    over the window before differ by less than it, relative, for ``steady_window``
-    steps in a row (:mod:`fdmm.steady`).
+    over the window before differ by less than it plus two standard errors of their
+    noise, relative, for ``steady_window`` steps in a row (:mod:`fdmm.steady`).
     """
 
     steps: Integer | None = Field(None, ge=0, description="Number of steps.")
@@ -474,8 +474,8 @@ class TimeConfig(Section):
     max_dt: Duration = Field(None, description="Largest step.")
     max_temperature_change: float | None = Field(None, gt=0.0, description="Largest temperature change per "
                                                                             "step (K per step).")
-    steady_tolerance: float | None = Field(None, gt=0.0, description="Stop at a steady state within this "
-                                                                     "relative change.")
+    steady_tolerance: float | None = Field(None, gt=0.0, description="Stop at a steady state: window means "
+                                                                     "within this relative change, beyond their noise.")
     steady_window: Integer = Field(10, ge=2, description="Steps averaged by the steady-state test.")
 
     @model_validator(mode="after")
