@@ -50,6 +50,7 @@ from fdmm.output_units import (GRID_ARRAY_UNITS, MARKER_ARRAY_UNITS, NONLINEAR_U
 from fdmm.output import (PVDCollection, append_csv_row, append_csv_rows, read_csv, write_csv, write_grid_vti,
                          write_markers_vtp, write_surface)
 from fdmm.run_folder import claim
+from fdmm.snapshot_frame import SNAPSHOT_ARRAYS, snapshot_frame
 from fdmm.steady import SteadyStateDetector
 from fdmm.stepping import DIAGNOSTIC_COLUMNS, Model, StepResult
 
@@ -125,31 +126,36 @@ class _Interrupt:
             signal.signal(sig, old)
 
 
-def output_fields(model: Model, result: StepResult) -> tuple[dict, dict]:
+def output_fields(model: Model, result: StepResult, names=None) -> tuple[dict, dict]:
     """Node and centre fields written to ParaView and the snapshots (units: :mod:`fdmm.output_units`).
 
     ``p`` is the total pressure referenced to the top surface, ``p_dynamic`` the total minus the
     lithostatic pressure (:mod:`fdmm.pressure`); ``e_II`` and ``tau_II`` the second invariants of the
     strain rate and of the stress at the centres (:mod:`fdmm.invariants`; elastic models: of the markers'
     stress), with ``plastic_strain`` and ``yielding`` in plastic models (:mod:`fdmm.rheology`).
+    ``names`` (a set of those array names; default all) limits the work to the arrays asked for: an
+    output step pays only for what it writes or draws.
     """
+    want = (lambda *keys: True) if names is None else (lambda *keys: any(k in names for k in keys))
     g, m, it = model.grid, model.markers, model.interpolator
-    props = model.marker_properties()
     f = result.fields
     sol = result.solution
-    vxn, vyn = sol.velocity_at_nodes()
-    nodes = {
-        "phase": it.to_grid(m, m.fields["phase"].astype(float), g, "nodes"),
-        "rho": it.to_grid(m, props["density"], g, "nodes"),
-        "eta_s": f.eta_s,
-        "log10_eta_s": np.log10(f.eta_s),
-        "velocity": np.stack([vxn, vyn], axis=-1),
-    }
-    p_total, p_lith = model.pressures(f, sol)
-    inv = model.invariants(sol, f)
-    centres = {"eta_n": f.eta_n, "p": p_total, "p_dynamic": p_total - p_lith, "e_II": inv.e_II_centres,
-               "tau_II": inv.tau_II_centres}
-    if model.rheology is not None:
+    nodes = {}
+    if want("phase"):
+        nodes["phase"] = it.to_grid(m, m.fields["phase"].astype(float), g, "nodes")
+    if want("rho"):
+        nodes["rho"] = it.to_grid(m, model.marker_properties()["density"], g, "nodes")
+    nodes.update(eta_s=f.eta_s, log10_eta_s=np.log10(f.eta_s))
+    if want("velocity"):
+        nodes["velocity"] = np.stack(sol.velocity_at_nodes(), axis=-1)
+    centres = {"eta_n": f.eta_n}
+    if want("p", "p_dynamic"):
+        p_total, p_lith = model.pressures(f, sol)
+        centres.update(p=p_total, p_dynamic=p_total - p_lith)
+    if want("e_II", "tau_II"):
+        inv = model.invariants(sol, f)
+        centres.update(e_II=inv.e_II_centres, tau_II=inv.tau_II_centres)
+    if model.rheology is not None and want("plastic_strain", "yielding"):
         centres.update(model.rheology.output_fields(model))
     if model.thermal:
         centres["T"] = f.T_new
@@ -293,9 +299,9 @@ class Runner:
 
     def _write_fields(self, result: StepResult, step: int, t: float) -> None:
         m = self.model
-        nodes, centres = output_fields(m, result)
         cfg = m.config.output
-        keep = written_arrays(cfg.fields) if cfg.paraview else ()  # [output] fields
+        keep = written_arrays(cfg.fields) if cfg.paraview else set()  # [output] fields
+        nodes, centres = output_fields(m, result, keep | SNAPSHOT_ARRAYS if cfg.png else keep)
         node_fields = {k: np.array(v) for k, v in nodes.items() if k in keep}
         cell_fields = {k: np.array(v) for k, v in centres.items() if k in keep}
         meta = metadata([*node_fields, *cell_fields], GRID_ARRAY_UNITS, self.si)
@@ -308,13 +314,16 @@ class Runner:
         if cfg.paraview:
             self._writer.submit(job)
         if cfg.png:
-            from fdmm.plotting import SnapshotPlotter, snapshot_frame
-
             frame = snapshot_frame(m, nodes, centres, t, max_markers=cfg.markers_in_png)  # copies
-            path = self.out / f"snapshot_{step:06d}.png"
-            if self._plotter is None:  # one figure for the run's snapshots, laid out once, used by the writer
-                self._plotter = SnapshotPlotter()
-            self._writer.submit(lambda: self._plotter.plot(path, frame))
+            self._writer.submit(functools.partial(self._draw, self.out / f"snapshot_{step:06d}.png", frame))
+
+    def _draw(self, path: Path, frame) -> None:
+        """Draw one snapshot (writer thread): the plotter, Pillow and contourpy are loaded there, once a run."""
+        if self._plotter is None:
+            from fdmm.plotting import SnapshotPlotter
+
+            self._plotter = SnapshotPlotter()
+        self._plotter.plot(path, frame)
 
     def _write_diagnostics(self) -> None:
         write_csv(self.out / "diagnostics.csv", self.rows, DIAGNOSTIC_COLUMNS, units_line(DIAGNOSTIC_COLUMNS, self.si))
