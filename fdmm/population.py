@@ -165,6 +165,8 @@ def _fill_supports(markers: Markers, grid: Grid, interpolator, rng: np.random.Ge
                 bins = None
             continue
         shape = supports.check_support(shape, grid, loc, interpolator.name)
+        if counts.size and counts.min() >= cap and supports.holds_a_cell(shape, grid, loc):
+            continue  # every support spans a cell, every cell holds cap markers
         if bins is None:  # rebuilt after markers were added
             bins = supports.marker_bins(markers.x, markers.y, grid)
         need = cap - supports.support_counts(markers.x, markers.y, bins, loc, shape, cap)

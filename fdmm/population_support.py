@@ -74,6 +74,37 @@ def _count_in_supports(xp, yp, rx, ry, box, x, y, order, cell_start, x0, y0, bdx
             out[j, i] = min(n, cap)
 
 
+def holds_a_cell(support: Support, grid: Grid, location: str) -> bool:
+    """Whether the support of every point of ``location`` contains a whole grid cell.
+
+    Then a population with at least ``min_support_markers`` markers in every cell fills
+    every support, and :func:`support_counts` is not needed: a box (``mic``) whose
+    interval along each axis, cut by the walls, spans a cell, or an ellipse whose
+    inscribed box does. ``mic``'s supports all do (a node's four cells, a centre's own
+    cell, a velocity point's two); the ``sph-*`` and ``mls`` ellipses do not.
+
+    Parameters
+    ----------
+    support : interpolators.base.Support
+        Validated (:func:`check_support`).
+    grid : Grid
+    location : {"nodes", "centres", "vx", "vy"}
+
+    Returns
+    -------
+    bool
+    """
+    shrink = 1.0 if support.kind == "box" else 1.0 / math.sqrt(2.0)
+    for p, r, lo_wall, hi_wall, h in ((grid.axes(location)[0], support.rx, grid.x0, grid.x1, grid.dx),
+                                      (grid.axes(location)[1], support.ry, grid.y0, grid.y1, grid.dy)):
+        lo = np.maximum(p - shrink * r, lo_wall)
+        hi = np.minimum(p + shrink * r, hi_wall)
+        first = np.ceil((lo - lo_wall) / h - 1e-9)  # the first cell edge at or above lo
+        if not (lo_wall + (first + 1.0) * h <= hi + 1e-9 * h).all():
+            return False
+    return True
+
+
 def check_support(support: Support, grid: Grid, location: str, scheme: str) -> Support:
     """Validate a scheme's :class:`~interpolators.base.Support` for ``location``.
 

@@ -10,7 +10,7 @@ from fdmm.interpolators.errors import EmptySupportError
 from fdmm.interpolators.sph_cubic import SPHCubic
 from fdmm.markers import Markers
 from fdmm.population import control_population
-from fdmm.population_support import empty_by_weights, marker_bins, support_counts
+from fdmm.population_support import check_support, empty_by_weights, holds_a_cell, marker_bins, support_counts
 from fdmm.stepping import Model
 
 SCHEMES = ("mic", "sph-cubic", "mls")
@@ -209,3 +209,30 @@ def test_rayleigh_taylor_run_never_meets_an_empty_support(name, nodes, per_cell,
         assert model.interpolator.diagnostics["empty_filled"] == 0
     assert model.step == steps and added > 0
     assert _min_support(model.interpolator, model.markers, grid) == model.interpolator.min_support_markers
+
+
+@pytest.mark.parametrize("name, params, expected", [
+    ("mic", {"stencil": "4-cell"}, (True, True, True, True)),
+    ("mic", {"stencil": "1-cell"}, (False, True, False, False)),
+    ("sph-cubic", {}, (False, False, False, False)),
+    ("mls", {}, (False, True, False, False)),
+])
+def test_supports_that_span_a_cell_are_filled_by_one_marker_a_cell(name, params, expected):
+    # holds_a_cell lets population control skip the support count; the promise it rests on: with one
+    # marker in every cell (anywhere in it, here at random), every support of such a location holds one.
+    grid = Grid(nx=13, ny=9, x1=1.3, y1=0.8)
+    it = interpolators.create(name, params)
+    rng = np.random.default_rng(3)
+    ncx, ncy = grid.nx - 1, grid.ny - 1
+    ix, iy = np.meshgrid(np.arange(ncx), np.arange(ncy))
+    x = grid.x0 + (ix.ravel() + rng.random(ix.size)) * grid.dx
+    y = grid.y0 + (iy.ravel() + rng.random(iy.size)) * grid.dy
+    bins = marker_bins(x, y, grid)
+    got = []
+    for loc in LOCATIONS:
+        shape = check_support(it.support(grid, loc), grid, loc, name)
+        got.append(holds_a_cell(shape, grid, loc))
+        if got[-1]:
+            assert support_counts(x, y, bins, loc, shape, 1).min() >= 1, loc
+    assert tuple(got) == expected
+
