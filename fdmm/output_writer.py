@@ -7,8 +7,11 @@ fails is the one reported; checkpoints are written by the run itself once the wr
 A job gets copies of what it writes (the caller takes them: the markers move in the next
 step), writes each file atomically (:mod:`fdmm.io`) and only then records it (a ParaView
 collection entry), so what a reader or a checkpoint sees is whole and listed. At most
-:attr:`BackgroundWriter.depth` jobs wait; a further :meth:`~BackgroundWriter.submit` blocks until one is
-done, which bounds the memory the copies take.
+:attr:`BackgroundWriter.depth` jobs with copies of fields or markers wait; a further
+:meth:`~BackgroundWriter.submit` of one blocks until one is done, which bounds the memory the copies
+take. Light jobs (a diagnostics line) never block the run: with the built-in falling block's
+diagnostics rows counted, the run waited 24-37 ms in submit while the writer waited for the first
+snapshot.
 
 A job's error (a full disk: ``OSError`` naming the path) is raised in the calling thread at a
 fixed point of the run (:meth:`~BackgroundWriter.start_batch`, :meth:`~BackgroundWriter.wait`), and the
@@ -17,12 +20,13 @@ waits for the writer before each checkpoint and at the end of a run, so a checkp
 refers to a file still being written.
 
 The kernels release the GIL (:mod:`fdmm.kernels`) and PARDISO does in its ``ctypes`` calls, so on
-two cores the writer's encoding and compression overlap with the step; matplotlib's drawing of a
-snapshot is Python code that holds the GIL, and slows the step it runs beside. Measured with the
-built-in falling block (51 x 51 nodes, 20 steps, 5 outputs), three runs each: the run waited
-0.69-0.80 s for its outputs against 1.67-1.86 s with the writes in line, and the whole command
-took 3.97-4.19 s against 4.12-4.57 s (2.44-2.47 s without outputs). Drawing in a child process
-instead took 4.14-4.62 s: the child's import of matplotlib (0.9 s) is not hidden in so short a run.
+two cores the writer's encoding and compression overlap with the step. Drawing a snapshot is
+partly Python code that holds the GIL, so the runner has it drawn in a child process
+(:mod:`fdmm.render_process`) and only writes the bytes here. Measured with the built-in falling
+block (51 x 51 nodes, 20 steps, 5 outputs, ``benchmarks/outputs.py``, best of three): drawn in this
+thread, the run took 0.61 s against 0.54 s without outputs (+13 %, of which about 0.1 s in
+slower steps beside the drawing); drawn in the child, 0.57 s against 0.52 s (+9.6 %): what is
+left is the run's own copies and the final snapshot, which the run must wait for.
 """
 
 from __future__ import annotations
@@ -55,7 +59,8 @@ class BackgroundWriter:
     def __init__(self, depth: int = 4):
         self.depth = max(1, int(depth))
         self.busy_s = 0.0
-        self._jobs: queue.Queue = queue.Queue(maxsize=self.depth)
+        self._jobs: queue.Queue = queue.Queue()
+        self._slots = threading.Semaphore(self.depth)  # one per waiting job that is not light
         self._batch = 0
         self._pending: dict[int, int] = {}  # batch -> jobs not done
         self._failure: tuple[int, BaseException] | None = None  # the first failed job's batch and error
@@ -67,14 +72,17 @@ class BackgroundWriter:
         self._wait(self._batch)  # the open batch is the last one; the ones below it go first
         self._batch += 1
 
-    def submit(self, job: Callable[[], None]) -> None:
-        """Queue ``job`` in the current batch (blocks while :attr:`depth` jobs wait)."""
+    def submit(self, job: Callable[[], None], light: bool = False) -> None:
+        """Queue ``job`` in the current batch; unless it is ``light`` (holds no large copies), block while
+        :attr:`depth` such jobs wait."""
         if self._thread is None:
             self._thread = threading.Thread(target=self._work, name="fdmm-output", daemon=True)
             self._thread.start()
+        if not light:
+            self._slots.acquire()
         with self._cond:
             self._pending[self._batch] = self._pending.get(self._batch, 0) + 1
-        self._jobs.put((self._batch, job))
+        self._jobs.put((self._batch, job, light))
 
     def wait(self) -> None:
         """Block until every queued job is done; raises the first error of one."""
@@ -108,7 +116,9 @@ class BackgroundWriter:
             item = self._jobs.get()
             if item is None:
                 return
-            batch, job = item
+            batch, job, light = item
+            if not light:  # no longer waiting
+                self._slots.release()
             with self._cond:
                 failed = self._failure is not None
             t = time.perf_counter()

@@ -43,12 +43,13 @@ import numpy as np
 from fdmm.checkpoint import CheckpointError, checkpoint_name, load_checkpoint, save_checkpoint
 from fdmm.fields import written_arrays
 from fdmm.config import load_model
-from fdmm.io import write_text
+from fdmm.io import atomic_file, write_text
 from fdmm.output_writer import BackgroundWriter
 from fdmm.output_units import (GRID_ARRAY_UNITS, MARKER_ARRAY_UNITS, NONLINEAR_UNITS, SURFACE_ARRAY_UNITS, metadata,
                                units_line)
 from fdmm.output import (PVDCollection, append_csv_row, append_csv_rows, read_csv, write_csv, write_grid_vti,
                          write_markers_vtp, write_surface)
+from fdmm.render_process import RenderProcess
 from fdmm.run_folder import claim
 from fdmm.snapshot_frame import SNAPSHOT_ARRAYS, snapshot_frame
 from fdmm.steady import SteadyStateDetector
@@ -212,7 +213,7 @@ class Runner:
         self._saved_step = model.step  # the state a checkpoint or the model file already holds
         self._checkpoint_failed = False  # a checkpoint write failed: not retried (_checkpoint_after_failed_write)
         self._unrecorded: dict | None = None
-        self._plotter = None  # fdmm.plotting.SnapshotPlotter, made at the first PNG (used by the writer thread only)
+        self._renderer = RenderProcess()  # the snapshots' drawing process, started by the writer thread
         self._writer = BackgroundWriter()
         self._output_s = 0.0  # this run()'s seconds on outputs in the calling thread (RunSummary.output_s)
         try:
@@ -318,12 +319,10 @@ class Runner:
             self._writer.submit(functools.partial(self._draw, self.out / f"snapshot_{step:06d}.png", frame))
 
     def _draw(self, path: Path, frame) -> None:
-        """Draw one snapshot (writer thread): the plotter, Pillow and contourpy are loaded there, once a run."""
-        if self._plotter is None:
-            from fdmm.plotting import SnapshotPlotter
-
-            self._plotter = SnapshotPlotter()
-        self._plotter.plot(path, frame)
+        """One snapshot (writer thread): drawn by the renderer process (:mod:`fdmm.render_process`), written here."""
+        data = self._renderer.png(frame)
+        with atomic_file(path) as fh:
+            fh.write(data)
 
     def _write_diagnostics(self) -> None:
         write_csv(self.out / "diagnostics.csv", self.rows, DIAGNOSTIC_COLUMNS, units_line(DIAGNOSTIC_COLUMNS, self.si))
@@ -407,6 +406,8 @@ class Runner:
         if self._lock is None:  # a second run() of this runner: its folder, its outputs
             self._lock = claim(self.out, continuing=True)
         start, self._output_s, busy = time.perf_counter(), 0.0, self._writer.busy_s
+        if m.config.output.png:  # its libraries load on the writer's core while the first steps compute
+            self._writer.submit(self._renderer.start, light=True)
         try:
             summary = self._loop(total, steps, end_time, quiet, progress)
         except OSError:  # a failed write (a full disk): save what can be saved, then report the write's error
@@ -416,6 +417,7 @@ class Runner:
             raise
         finally:
             self._writer.close()
+            self._renderer.close()
             self._lock.close()
             self._lock = None
         summary.wall_s, summary.output_s = time.perf_counter() - start, self._output_s
@@ -445,11 +447,11 @@ class Runner:
                 # through the writer, after the step's outputs: one thread writes, in the order of the run,
                 # so the first write that fails is the one reported
                 self._writer.submit(functools.partial(append_csv_row, self.out / "diagnostics.csv", dict(row),
-                                                      DIAGNOSTIC_COLUMNS))
+                                                      DIAGNOSTIC_COLUMNS), light=True)
                 if self.model.iterates:
                     self.nonlinear_rows.extend(self._history)
                     self._writer.submit(functools.partial(append_csv_rows, self.out / "nonlinear.csv",
-                                                          list(self._history), NONLINEAR_COLUMNS))
+                                                          list(self._history), NONLINEAR_COLUMNS), light=True)
                 if ocfg.checkpoint_every and m.step % ocfg.checkpoint_every == 0:
                     self.checkpoint()
                 if bar is not None:

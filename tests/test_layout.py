@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 MAX_MODULE_LINES = 600
 MAX_FUNCTION_LINES = 80
 #: Modules that compose the core with verification and presentation.
-COMPOSITION = {"fdmm/cli.py", "fdmm/runner.py", "fdmm/plotting.py"}
+COMPOSITION = {"fdmm/cli.py", "fdmm/runner.py", "fdmm/plotting.py", "fdmm/render_process.py"}
 SOURCE_DIRS = ("fdmm", "interpolators", "verification", "benchmarks", "tests")
 
 
