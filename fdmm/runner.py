@@ -468,7 +468,8 @@ class Runner:
                 if ocfg.paraview:
                     self._write_markers()
                 self._write_surface()
-                self._write_fields(m.snapshot(), m.step, m.time)
+                if ocfg.paraview or ocfg.png:  # no grid outputs: no solve for them
+                    self._write_fields(m.snapshot(), m.step, m.time)
                 self._output_s += time.perf_counter() - c
                 self._last_output = m.step
             last_ck = self.checkpoint()

@@ -223,3 +223,16 @@ def test_output_fields_choose_what_paraview_files_hold(tmp_path, capsys):
     text = (out / "fields_000000.vti").read_text(errors="replace")
     names = set(re.findall(r'Name="([^"]+)"', text))
     assert {"p", "velocity"} <= names and not names & {"rho", "phase", "eta_s", "log10_eta_s", "eta_n"}, names
+
+
+@pytest.mark.parametrize("outputs,solves", [(["output.png=false", "output.paraview=false"], 0),
+                                            (["output.png=false"], 1)])
+def test_the_final_state_is_solved_for_only_when_grid_outputs_show_it(small_config, tmp_path, monkeypatch, outputs,
+                                                                       solves):
+    calls = []
+    snapshot = Model.snapshot
+    monkeypatch.setattr(Model, "snapshot", lambda self: calls.append(self.step) or snapshot(self))
+    cfg = small_config("falling-block", ["output.every=2", *outputs])
+    summary = Runner(Model(cfg), tmp_path).run(steps=3, quiet=True)
+    assert summary.steps == 3 and calls == [3] * solves  # the outputs of steps 0 and 2 come from the steps
+    assert (tmp_path / "fields_000003.vti").exists() == bool(solves)
