@@ -263,7 +263,7 @@ def png_bytes(rgb: np.ndarray, level: int = 1) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
 
     header = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)  # 8 bits, RGB, deflate, no filter method, no interlace
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(rows.tobytes(), level))
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(rows, level))
             + chunk(b"IEND", b""))
 
 
@@ -278,7 +278,7 @@ class SnapshotPlotter:
 
     def __init__(self):
         self._layout: tuple | None = None  # what the background was drawn for
-        self._background: Image.Image | None = None
+        self._background: np.ndarray | None = None  # the layout's pixels (kept as an array: copied per frame)
         self._boxes: list[_Box] = []
         self.limits: dict[str, tuple[float, float]] = {}
 
@@ -294,7 +294,7 @@ class SnapshotPlotter:
                   frame.ylabel)
         if layout != self._layout:
             size, self._boxes = _layout(frame)
-            self._background = _background(size, self._boxes, frame)
+            self._background = np.asarray(_background(size, self._boxes, frame))
             self._layout = layout
         return np.asarray(self._draw(frame))
 
@@ -303,7 +303,7 @@ class SnapshotPlotter:
         return [(b.left, b.top, b.width, b.height) for b in self._boxes]
 
     def _draw(self, frame: SnapshotFrame) -> Image.Image:
-        rgb = np.array(self._background)
+        rgb = self._background.copy()
         for box, panel in zip(self._boxes, frame.panels):
             self.limits[panel.key] = limits = colour_limits(panel.values)
             pixels = Image.fromarray(coloured(panel.values, colormap(panel.cmap), limits))
