@@ -27,6 +27,13 @@ Examples::
     python benchmarks/convection.py --contrasts 1e2 1e4 --nodes 51 101 201 --max-hours 2
     python benchmarks/convection.py --model blankenbach-1a --nodes 21 41 61 --end-time 1.0
     python benchmarks/convection.py --nodes 51 101 --from-coarser      # 101 starts from 51's state
+    python benchmarks/convection.py --contrasts 1e2 --nodes 51 101 --report \
+        --average-from 51="200 Myr" 101="760 Myr"                      # time averages of finished runs
+
+``--average-from`` adds time averages (weighted by time, from the given model time to the
+last row) with batch-means standard errors (fdmm/time_average.py), for runs that are
+time-dependent, and says whether the two finest resolutions agree within two combined
+errors (a report, not a pass/fail check).
 
 Exit status: 0 when every check that could be made passed, 1 when one failed.
 """
@@ -43,11 +50,12 @@ from pathlib import Path
 
 import numpy as np
 
-from fdmm.config import YEAR, load_model, rayleigh_number
+from fdmm.config import YEAR, load_model, parse_time, rayleigh_number
 from fdmm.output import read_csv
 from fdmm.runner import Runner
 from fdmm.steady import SteadyStateDetector
 from fdmm.stepping import Model
+from fdmm.time_average import time_average
 
 #: Blankenbach et al. (1989), cases 1a and 2a (Ra = 1e4): their best estimates (Nu, vrms in kappa/H).
 BLANKENBACH = {"blankenbach-1a": {"nu": 4.884409, "vrms": 42.864947},
@@ -73,6 +81,21 @@ def _overrides(args, n: int, contrast: float | None) -> list[str]:
     if args.end_time is not None:
         out.append(f"time.end_time={args.end_time}")
     return out
+
+
+def _average_from(args, n: int) -> float | None:
+    """The start of the averaging window for ``n`` nodes (``--average-from``; model time, seconds in SI)."""
+    chosen = None
+    for item in args.average_from or []:
+        nodes, sep, when = item.rpartition("=")
+        if not sep or int(nodes) == n:
+            chosen = when
+    if chosen is None:
+        return None
+    try:
+        return float(chosen)
+    except ValueError:
+        return parse_time(chosen)
 
 
 def _latest_checkpoint(folder: Path) -> Path | None:
@@ -138,20 +161,24 @@ def run_case(args, name: str, n: int, contrast: float | None) -> dict:
             break
     if not runner.rows:
         raise RuntimeError(f"{name} at {n} nodes: no steps were taken")
-    row = summarise(runner.rows, cfg, name, n, contrast, reason)
+    row = summarise(runner.rows, cfg, name, n, contrast, reason, _average_from(args, n))
     row["wall_s_this_call"] = time.perf_counter() - t_wall
     with open(folder / "result.json", "w", encoding="utf-8") as fh:
         json.dump(row, fh, indent=1)
     return row
 
 
-def summarise(rows: list, cfg, name: str, n: int, contrast: float | None, reason: str) -> dict:
+def summarise(rows: list, cfg, name: str, n: int, contrast: float | None, reason: str,
+              average_from: float | None = None) -> dict:
     """The table row of a run from its diagnostics rows.
 
     Last-step values, and mean, standard deviation and spread (max - min over the
     mean) of the last 20 % of the steps: in a marker model Nu carries a
     step-to-step noise of a few 1e-3 (docs/thermal.md), so the tail means are
-    the numbers to compare, steady or not.
+    the numbers to compare, steady or not. With ``average_from`` (model time,
+    seconds in SI), also the time averages from then to the last row with their
+    batch-means standard errors (:func:`fdmm.time_average.time_average`): the
+    numbers to compare for a time-dependent run.
     """
     si = cfg.units.si
     vscale = 100.0 * YEAR if si else 1.0  # m/s -> cm/yr
@@ -177,6 +204,14 @@ def summarise(rows: list, cfg, name: str, n: int, contrast: float | None, reason
         out[f"{key}_tail_mean"] = float(v.mean())
         out[f"{key}_tail_std"] = float(v.std())
         out[f"{key}_tail_spread"] = float((v.max() - v.min()) / abs(v.mean()))
+    if average_from is not None:
+        times = np.array([float(r["time"]) for r in rows])
+        out["average_from"], out["average_to"] = average_from / tscale, times[-1] / tscale
+        for key, scale in (("nu_top", 1.0), ("nu_bottom", 1.0), ("vrms", vscale)):
+            a = time_average(times, [float(r[key]) * scale for r in rows], start=average_from)
+            out[f"{key}_avg"], out[f"{key}_avg_se"] = a.mean, a.stderr
+            out[f"{key}_avg_batch_corr"], out[f"{key}_avg_reliable"] = a.batch_correlation, a.reliable
+        out["average_rows"] = a.samples
     out["repeats_per_step"] = float(np.mean([float(r["repeats"]) for r in rows]))
     out["dt_over_courant"] = float(np.median([float(r["dt"]) / float(r["dt_courant"]) for r in rows
                                               if r.get("dt_courant") not in (None, "")] or [math.nan]))
@@ -203,7 +238,7 @@ def report_case(args, name: str, n: int, contrast: float | None) -> dict | None:
             reason = "end time"
         else:
             reason = "budget / steps"
-    return summarise(rows, cfg, name, n, contrast, reason)
+    return summarise(rows, cfg, name, n, contrast, reason, _average_from(args, n))
 
 
 def _fmt_table(results: list[dict]) -> str:
@@ -216,6 +251,40 @@ def _fmt_table(results: list[dict]) -> str:
         lines.append(f"{r['model']:<18} {r['nodes']:>5} {r['steps']:>7} {r['time']:>9.4g} {r['stopped_by']:>17} "
                      f"{pm[0]:>16} {pm[1]:>16} {pm[2]:>19} {r['step_cost_s']:>7.3f}")
     return "\n".join(lines)
+
+
+def _fmt_averages(results: list[dict]) -> str:
+    """The time averages (``--average-from``) with their standard errors; empty without them."""
+    averaged = [r for r in results if "average_from" in r]
+    lines = []
+    if averaged:
+        u = averaged[0]["time_unit"]
+        lines += [f"time averages with batch-means standard errors (10 batches; * = batch means correlated, "
+                      f"the error a lower bound)",
+                  f"{'model':<18} {'nodes':>5} {'window (' + u + ')':>22} {'rows':>7} {'<Nu_top>':>18} "
+                  f"{'<Nu_bottom>':>18} {'<vrms>':>20}"]
+        for r in averaged:
+            cells = [f"{r[f'{k}_avg']:.4g} +- {r[f'{k}_avg_se']:.2g}{'' if r[f'{k}_avg_reliable'] else '*'}"
+                     for k in ("nu_top", "nu_bottom", "vrms")]
+            window = f"{r['average_from']:.4g}-{r['average_to']:.4g}"
+            lines.append(f"{r['model']:<18} {r['nodes']:>5} {window:>22} {r['average_rows']:>7} {cells[0]:>18} "
+                         f"{cells[1]:>18} {cells[2]:>20}")
+    return "\n".join(lines)
+
+
+def _average_agreement(rs: list[dict], label: str) -> list[str]:
+    """Whether the time averages of the two finest resolutions agree within two combined standard errors."""
+    averaged = sorted((r for r in rs if "average_from" in r), key=lambda r: r["nodes"])
+    if len(averaged) < 2:
+        return []
+    a, b = averaged[-2:]
+    said = []
+    for key in ("nu_top", "nu_bottom", "vrms"):
+        d, se = b[f"{key}_avg"] - a[f"{key}_avg"], math.hypot(a[f"{key}_avg_se"], b[f"{key}_avg_se"])
+        agree = abs(d) <= 2 * se
+        said.append(f"{key} {a[f'{key}_avg']:.4g} vs {b[f'{key}_avg']:.4g}: difference {d:+.3g} = "
+                    f"{d / se if se > 0 else math.inf:+.1f} combined errors ({'agree' if agree else 'differ'})")
+    return [f"{label}: time averages, {a['nodes']} vs {b['nodes']} nodes: " + "; ".join(said)]
 
 
 def checks(results: list[dict], model: str) -> tuple[list[str], bool]:
@@ -246,6 +315,7 @@ def checks(results: list[dict], model: str) -> tuple[list[str], bool]:
         # Converged runs: stopped at a steady state or ran to the end time (statistically steady tails).
         steady = sorted((r for r in rs if r["stopped_by"] in ("steady", "end time")), key=lambda r: r["nodes"])
         label = f"{name}" + (f" (eta0/eta1 = {contrast:g})" if contrast else "")
+        lines += _average_agreement(rs, label)
         if len(steady) < 2:
             finest = sorted(rs, key=lambda r: r["nodes"])[-2:]
             if len(finest) == 2:
@@ -291,6 +361,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--from-coarser", action="store_true",
                     help="start a resolution without a checkpoint of its own from the latest checkpoint of the "
                          "next coarser one (regridded, re-seeded to markers.per_cell): skips most of the spin-up")
+    ap.add_argument("--average-from", nargs="+", default=None, metavar="[NODES=]TIME",
+                    help='time averages from this model time to the end, e.g. "200 Myr" (all runs) or '
+                         '101="760 Myr" (one resolution): means with batch-means standard errors and whether '
+                         'the two finest resolutions agree within two combined errors')
     ap.add_argument("--out", default="out/convection")
     args = ap.parse_args(argv)
     Path(args.out).mkdir(parents=True, exist_ok=True)
@@ -319,6 +393,8 @@ def main(argv: list[str] | None = None) -> int:
         w.writeheader()
         w.writerows(results)
     print(_fmt_table(results))
+    if _fmt_averages(results):
+        print("\n" + _fmt_averages(results))
     lines, ok = checks(results, args.model)
     print("\n".join(lines))
     return 0 if ok else 1
