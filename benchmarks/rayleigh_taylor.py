@@ -1,8 +1,8 @@
 """van Keken et al. (1997) isoviscous Rayleigh-Taylor instability: the first vrms peak against resolution.
 
-A 0.9142 x 1 box, a light layer (density 0) below a dense one (density 1) with the interface
-``y = 0.2 + 0.02 cos(pi x / 0.9142)``, equal viscosities (1), gravity 1, free-slip side walls,
-no-slip top and bottom: time in the benchmark's units. The run goes until vrms has fallen 5 %
+The built-in model ``van-keken-1997`` (a light layer of density 0 below a dense one, equal
+viscosities, no-slip top and bottom; time in the benchmark's units) at each resolution, scheme
+and marker count asked for. The run goes until vrms has fallen 5 %
 below its largest value so far (past the first peak); the peak's time and value come from the
 parabola through the largest sample and its two neighbours.
 
@@ -34,47 +34,6 @@ REFERENCE = (3.089e-3, 208.99)
 #: Targets: relative error of value and time at these nodes.
 TARGETS = {65: 0.01, 129: 0.002}
 
-MODEL = """
-[model]
-name = "van-keken-1997"
-background = "buoyant"
-[domain]
-x1 = 0.9142
-y1 = 1.0
-nx = {nodes}
-ny = {nodes}
-[units]
-system = "nondimensional"
-[physics]
-gravity = [0.0, -1.0]
-energy = false
-[materials.buoyant]
-density = 0.0
-viscosity = 1.0
-[materials.dense]
-density = 1.0
-viscosity = 1.0
-[[layout]]
-shape = "expression"
-material = "dense"
-where = "y > 0.2 + 0.02 * cos(pi * x / 0.9142)"
-[boundary.velocity]
-left = "free_slip"
-right = "free_slip"
-bottom = "no_slip"
-top = "no_slip"
-[interpolator]
-name = "{scheme}"
-{scheme_params}[markers]
-per_cell = {per_cell}
-layout = "{layout}"
-[time]
-steps = 100000
-courant = {courant}
-max_dt = {max_dt}
-"""
-
-
 def peak(times: np.ndarray, values: np.ndarray) -> tuple[float, float]:
     """Time and value of the maximum of the parabola through the largest sample and its neighbours."""
     k = int(np.argmax(values))
@@ -88,22 +47,14 @@ def peak(times: np.ndarray, values: np.ndarray) -> tuple[float, float]:
     return float(t[1] + s), float(c - b * b / (4 * a))
 
 
-def _number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
 def run(nodes: int, scheme: str, per_cell: int, courant: float, max_dt: float, layout: str) -> dict:
     """One run past the first peak; its peak, steps and wall time."""
     name, _, spec = scheme.partition(":")
-    params = "".join(f'{k.strip()} = "{v.strip()}"\n' if not _number(v) else f"{k.strip()} = {v.strip()}\n"
-                     for k, v in (item.split("=", 1) for item in spec.split(",") if item))
-    text = MODEL.format(nodes=nodes, scheme=name, scheme_params=params, per_cell=per_cell, courant=courant,
-                        max_dt=max_dt, layout=layout)
-    model = Model(load_model(text))
+    overrides = [f"domain.nx={nodes}", f"domain.ny={nodes}", f"interpolator.name={name}",
+                 f"markers.per_cell={per_cell}", f"markers.layout={layout}", f"time.courant={courant}",
+                 f"time.max_dt={max_dt}", "time.end_time=1000", "output.png=false", "output.paraview=false",
+                 *(f"interpolator.{item.strip()}" for item in spec.split(",") if item)]
+    model = Model(load_model("van-keken-1997", overrides=overrides))
     times, vrms = [], []
     start = time.perf_counter()
     while True:

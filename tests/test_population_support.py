@@ -147,46 +147,6 @@ def test_bad_support_description_is_refused():
         control_population(_markers(grid), grid, 1, 64, np.random.default_rng(0), interpolator=Bad())
 
 
-RT_MODEL = """
-[model]
-name = "rt"
-background = "buoyant"
-[domain]
-x1 = 0.9142
-y1 = 1.0
-nx = {nodes}
-ny = {nodes}
-[units]
-system = "nondimensional"
-[physics]
-gravity = [0.0, -1.0]
-energy = false
-[materials.buoyant]
-density = 0.0
-viscosity = 1.0
-[materials.dense]
-density = 1.0
-viscosity = 1.0
-[[layout]]
-shape = "expression"
-material = "dense"
-where = "y > 0.2 + 0.02 * cos(3.141592653589793 * x / 0.9142)"
-[boundary.velocity]
-left = "free_slip"
-right = "free_slip"
-bottom = "no_slip"
-top = "no_slip"
-[interpolator]
-name = "{scheme}"
-[markers]
-per_cell = {per_cell}
-layout = "regular"
-[time]
-steps = {steps}
-courant = {courant}
-"""
-
-
 @pytest.mark.parametrize("name, nodes, per_cell, courant, steps", [
     *((name, 33, 4, 0.5, 70) for name in SCHEMES),
     ("sph-cubic", 65, 16, 1.0, 70),
@@ -196,9 +156,9 @@ def test_rayleigh_taylor_run_never_meets_an_empty_support(name, nodes, per_cell,
     # 4 markers per cell (population minimum 1) sph-cubic stopped at step 40 (a vy point next to the
     # left wall) and mls at step 44 (a wall node); at 65 x 65 with the default 16 per cell (minimum 4)
     # and courant = 1, sph-cubic stopped at step 55 (a centre next to the left wall). No cell was empty.
-    text = RT_MODEL.replace("{scheme}", name).replace("{nodes}", str(nodes))
-    text = text.replace("{per_cell}", str(per_cell)).replace("{courant}", str(courant))
-    model = Model(load_model(text.replace("{steps}", str(steps))))
+    model = Model(load_model("van-keken-1997", overrides=[
+        f"interpolator.name={name}", f"domain.nx={nodes}", f"domain.ny={nodes}", f"markers.per_cell={per_cell}",
+        f"time.courant={courant}", f"time.steps={steps}", "time.max_dt=1e30"]))  # the Courant step alone
     grid = model.grid
     added = 0
     for _ in range(steps):
