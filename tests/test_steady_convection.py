@@ -1,7 +1,7 @@
 """The grid-only steady convection reference (:mod:`fdmm.verification.steady_convection`).
 
-Reference values: Blankenbach et al. (1989), case 1a best estimates (Nu = 4.884409,
-vrms = 42.864947).
+Reference values: Blankenbach et al. (1989), best estimates of case 1a (Nu = 4.884409,
+vrms = 42.864947) and case 2a (Nu = 10.0660, vrms = 480.4334).
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ import pytest
 from fdmm.grid import Grid
 from fdmm.stokes import StokesSolver
 from fdmm.boundary import VelocityBCs
-from fdmm.verification.steady_convection import (BLANKENBACH_1A, SteadyConvectionError, advection_matrix,
-                                                 steady_1a)
+from fdmm.verification.steady_convection import (BLANKENBACH_1A, BLANKENBACH_2A, SteadyConvectionError,
+                                                 advection_matrix, steady_1a, steady_2a, viscosities)
 
 
 @pytest.mark.parametrize("scheme", ["central", "fourth"])
@@ -64,3 +64,27 @@ def test_fourth_order_faces_leave_the_stokes_and_conduction_share():
     assert abs(fourth.nu_top / ref - 1) < 0.6 * abs(central.nu_top / ref - 1)
     with pytest.raises(ValueError, match="central, fourth"):
         advection_matrix(Grid(5, 5), np.zeros((4, 5)), np.zeros((5, 4)), "upwind")
+
+
+def test_viscosities_follow_the_temperature():
+    T = np.array([[0.9, 0.7], [0.3, 0.1]])
+    eta_s, eta_n = viscosities(T, 1000.0)
+    np.testing.assert_allclose(eta_n, 1000.0 ** -T)
+    np.testing.assert_allclose(eta_s[0], 1e-3)  # the hot bottom wall
+    np.testing.assert_allclose(eta_s[-1], 1.0)  # the cold top
+    assert eta_s[1, 1] == pytest.approx(1000.0 ** -T.mean())  # inside: the geometric mean of the four cells
+    assert eta_s[1, 0] == pytest.approx(1000.0 ** -0.6)  # a side wall: the two cells beside it
+
+
+def test_blankenbach_2a_converges_at_second_order():
+    """Measured: Nu +8.13 % / +1.83 % / +0.44 %, vrms -11.6 % / -2.65 % / -0.63 % at 33 / 65 / 129 nodes."""
+    ref = BLANKENBACH_2A
+    errs = {}
+    for n in (33, 65):
+        s = steady_2a(n)
+        assert s.nu_top == pytest.approx(s.nu_bottom, rel=1e-9)
+        errs[n] = (s.nu_top / ref["nu"] - 1.0, s.vrms / ref["vrms"] - 1.0)
+    for k, name in enumerate(("Nu", "vrms")):
+        order = math.log2(errs[33][k] / errs[65][k])
+        assert 1.8 < order < 2.4, (name, errs, order)
+    assert errs[65][0] > 0 > errs[65][1] and abs(errs[65][0]) < 0.03 and abs(errs[65][1]) < 0.03

@@ -1,4 +1,4 @@
-"""Steady isoviscous convection on the grid alone: the staggered discretisation's own Blankenbach 1a.
+"""Steady convection on the grid alone: the staggered discretisation's own Blankenbach 1a and 2a.
 
 A marker model's Nusselt number and vrms carry two errors: the grid's (the staggered Stokes
 equations and the conservative energy equation) and the markers' (the temperature carried on
@@ -16,8 +16,14 @@ slip). The two are coupled by Picard iteration: ``T_{k+1}`` solves ``(K + C(v_k)
 the cell Peclet number ``vmax h / kappa`` stays near 2 or below: 1a (vmax about 70) at 33 nodes
 and finer.
 
+Case 2a (``viscosity_contrast = 1000``: ``eta = exp(-ln(1000) T)``, Ra 1e4 at the top's
+viscosity) takes the viscosity at the centres from their temperature and at the basic nodes
+from the mean temperature of the four cells around them (the geometric mean of their
+viscosities; the wall temperature on a fixed wall), as the marker runs' geometric averaging
+has it. Its cell Peclet number is about 16 at 65 nodes; central faces still converge there.
+
 Results (``python -m fdmm.verification.steady_convection``) are in docs/thermal.md,
-"Blankenbach 1a at 65 nodes".
+"Blankenbach 1a at 65 and 129 nodes" and "Blankenbach 2a on the grid alone".
 """
 
 from __future__ import annotations
@@ -37,6 +43,10 @@ from fdmm.stokes import StokesSolution, StokesSolver
 
 #: Blankenbach et al. (1989), case 1a (Ra = 1e4): best estimates of Nu and vrms (units kappa / H).
 BLANKENBACH_1A = {"nu": 4.884409, "vrms": 42.864947}
+#: Blankenbach et al. (1989), case 2a (Ra = 1e4, viscosity contrast 1000): best estimates.
+BLANKENBACH_2A = {"nu": 10.0660, "vrms": 480.4334}
+#: The cases :func:`main` runs: ``(reference, viscosity contrast)``.
+CASES = {"1a": (BLANKENBACH_1A, 1.0), "2a": (BLANKENBACH_2A, 1000.0)}
 
 
 class SteadyConvectionError(RuntimeError):
@@ -132,15 +142,33 @@ def _buoyancy(T: np.ndarray) -> np.ndarray:
     return rho
 
 
-def steady_1a(nodes: int, rayleigh: float = 1e4, relax: float = 0.7, tol: float = 1e-11,
-              max_iterations: int = 500, advection: str = "central") -> SteadyConvection:
-    """Steady isoviscous convection in the unit box (Blankenbach case 1a at ``Ra = 1e4``) on the grid.
+def viscosities(T: np.ndarray, contrast: float, top: float = 0.0, bottom: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """``eta = contrast^(-T)`` at the basic nodes and the centres (``eta_s``, ``eta_n``).
+
+    The nodes take the mean temperature of the four cells around them (the geometric mean of
+    their viscosities); on the bottom and top walls the wall temperatures ``bottom`` and
+    ``top``, on the side walls the mean of the two cells beside the node.
+    """
+    b = np.log(contrast)
+    Te = np.pad(T, 1, mode="edge")  # insulating sides: the cell beside the wall
+    Te[0, :], Te[-1, :] = 2.0 * bottom - Te[1, :], 2.0 * top - Te[-2, :]  # linear to the wall
+    Tn = 0.25 * (Te[1:, 1:] + Te[:-1, 1:] + Te[1:, :-1] + Te[:-1, :-1])
+    Tn[0, :], Tn[-1, :] = bottom, top
+    return np.exp(-b * Tn), np.exp(-b * T)
+
+
+def steady_convection(nodes: int, rayleigh: float = 1e4, viscosity_contrast: float = 1.0, relax: float = 0.7,
+                      tol: float = 1e-11, max_iterations: int = 500, advection: str = "central") -> SteadyConvection:
+    """Steady convection in the unit box, heated from below, on the grid (Blankenbach 1a, 2a).
 
     Parameters
     ----------
     nodes : int
         Basic nodes a side.
     rayleigh : float
+        At the viscosity of the top (``T = 0``).
+    viscosity_contrast : float
+        ``eta(0) / eta(1)``; ``eta = viscosity_contrast^(-T)`` (:func:`viscosities`), 1 isoviscous.
     relax : float
         Under-relaxation of the Picard update, in ``(0, 1]``.
     tol : float
@@ -164,36 +192,55 @@ def steady_1a(nodes: int, rayleigh: float = 1e4, relax: float = 0.7, tol: float 
     op = EnergySolver(grid, bcs).conduction(1.0)
     X, Y = grid.coords("centres")
     T = 1.0 - Y + 0.1 * np.cos(np.pi * X) * np.sin(np.pi * Y)  # one cell, rising on the left wall
-    eta_s, eta_n = np.ones(grid.shape("nodes")), np.ones(grid.shape("centres"))
+
+    def flow(T):
+        eta_s, eta_n = viscosities(T, viscosity_contrast)
+        return stokes.solve(eta_s, eta_n, rho_vy=_buoyancy(T), gravity=(0.0, -rayleigh))
+
     change = np.inf
     for it in range(1, max_iterations + 1):
-        sol = stokes.solve(eta_s, eta_n, rho_vy=_buoyancy(T), gravity=(0.0, -rayleigh))
+        sol = flow(T)
         A = (op.K + advection_matrix(grid, sol.vx, sol.vy, advection)).tocsc()
         T_next = spla.spsolve(A, op.g).reshape(T.shape)
         change = float(np.abs(T_next - T).max())
         T = T + relax * (T_next - T)
         if change < tol:
-            sol = stokes.solve(eta_s, eta_n, rho_vy=_buoyancy(T), gravity=(0.0, -rayleigh))
+            sol = flow(T)
             nu = [nusselt(T, 1.0, bcs, grid, side=s) for s in ("top", "bottom")]
             return SteadyConvection(T, sol, nu[0], nu[1], sol.vrms(), it, change)
-    raise SteadyConvectionError(f"steady_1a at {nodes} nodes: no convergence in {max_iterations} Picard "
-                                f"iterations (last largest temperature change {change:.2e}, tol {tol:.1e})")
+    raise SteadyConvectionError(f"steady convection at {nodes} nodes (viscosity contrast {viscosity_contrast:g}): no "
+                                f"convergence in {max_iterations} Picard iterations (last largest temperature change "
+                                f"{change:.2e}, tol {tol:.1e})")
+
+
+def steady_1a(nodes: int, **kwargs) -> SteadyConvection:
+    """Blankenbach case 1a on the grid: :func:`steady_convection`, isoviscous (``kwargs`` passed on)."""
+    return steady_convection(nodes, **kwargs)
+
+
+def steady_2a(nodes: int, relax: float = 0.5, tol: float = 1e-9, **kwargs) -> SteadyConvection:
+    """Blankenbach case 2a on the grid: :func:`steady_convection` with a viscosity contrast of 1000."""
+    return steady_convection(nodes, viscosity_contrast=1000.0, relax=relax, tol=tol, **kwargs)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--nodes", type=int, nargs="+", default=[33, 65, 129])
     ap.add_argument("--advection", nargs="+", choices=sorted(FACE_WEIGHTS), default=["central", "fourth"])
+    ap.add_argument("--case", nargs="+", choices=sorted(CASES), default=["1a"])
     args = ap.parse_args(argv)
-    ref = BLANKENBACH_1A
-    print(f"{'advection':<9} {'nodes':>5} {'its':>4} {'Nu top':>18} {'Nu bottom':>18} {'vrms':>19} {'vrms centres':>19}")
-    for scheme in args.advection:
-        for n in args.nodes:
-            s = steady_1a(n, advection=scheme)
-            vc = s.solution.vrms("centres")
-            cells = [f"{v:.5f} ({(v / r - 1) * 100:+.3f} %)" for v, r in
-                     ((s.nu_top, ref["nu"]), (s.nu_bottom, ref["nu"]), (s.vrms, ref["vrms"]), (vc, ref["vrms"]))]
-            print(f"{scheme:<9} {n:>5} {s.iterations:>4} " + " ".join(f"{c:>18}" for c in cells))
+    print(f"{'case':<4} {'advection':<9} {'nodes':>5} {'its':>4} {'Nu top':>18} {'Nu bottom':>18} {'vrms':>19} "
+          f"{'vrms centres':>19}")
+    for case in args.case:
+        ref, contrast = CASES[case]
+        run = steady_1a if contrast == 1.0 else steady_2a
+        for scheme in args.advection:
+            for n in args.nodes:
+                s = run(n, advection=scheme)
+                vc = s.solution.vrms("centres")
+                cells = [f"{v:.5f} ({(v / r - 1) * 100:+.3f} %)" for v, r in
+                         ((s.nu_top, ref["nu"]), (s.nu_bottom, ref["nu"]), (s.vrms, ref["vrms"]), (vc, ref["vrms"]))]
+                print(f"{case:<4} {scheme:<9} {n:>5} {s.iterations:>4} " + " ".join(f"{c:>18}" for c in cells))
     return 0
 
 
