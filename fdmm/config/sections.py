@@ -9,7 +9,6 @@ interpolators (:func:`fdmm.interpolators.available`, parameters checked by
 (:data:`fdmm.interpolators.base.AVERAGINGS`), property laws (:data:`fdmm.laws.LAWS`).
 """
 
-import math
 import re
 from pathlib import Path, PurePath
 from types import MappingProxyType
@@ -18,6 +17,7 @@ from typing import Annotated, Any, ClassVar, Mapping
 from pydantic import AfterValidator, BeforeValidator, Field, ValidationInfo, field_validator, model_validator
 
 from fdmm.config.errors import problem, problems
+from fdmm.config.markers import OUTSIDE_POLICIES, MarkersConfig  # noqa: F401  (the [markers] section)
 from fdmm.config.rheology import PlasticityConfig
 from fdmm.config.values import (Doc, Duration, Integer, MaterialName, Number, Section, choice, context, expression,
                                 is_number, is_si, law, number_or_expression, number_pair, string_list)
@@ -27,8 +27,6 @@ from fdmm.grid import Grid
 from fdmm.laws import Constant, ThermalExpansion
 from fdmm.spelling import closest
 
-#: What happens to markers that leave the domain.
-OUTSIDE_POLICIES: tuple[str, ...] = ("remove", "clamp")
 #: Forms of the adiabatic heating term ``alpha T Dp/Dt``: with the dynamic pressure, or hydrostatic ``-rho g.v``.
 ADIABATIC_FORMS: tuple[str, ...] = ("pressure", "hydrostatic")
 #: Default output fields (grid shorthand of ``fdmm``: rho, eta_s, T, vx, vy, p; phase on markers).
@@ -41,12 +39,6 @@ def _averagings() -> tuple[str, ...]:
     from fdmm.interpolators.base import AVERAGINGS  # the one definition, with the schemes
 
     return tuple(AVERAGINGS)
-
-
-def _layouts() -> tuple[str, ...]:
-    from fdmm.markers import LAYOUTS  # the seeding layouts live with the markers
-
-    return tuple(LAYOUTS)
 
 
 def _backends() -> tuple[str, ...]:
@@ -398,60 +390,6 @@ class InterpolatorConfig(Section):
 
         return {"name": self.name, "viscosity_averaging": self.viscosity_averaging,
                 **copy.deepcopy(dict(self.params))}
-
-
-MarkerLayout = choice("marker layout", _layouts)
-OutsidePolicy = choice("policy", OUTSIDE_POLICIES)
-
-
-class MarkersConfig(Section):
-    """``[markers]``: seeding and population control.
-
-    ``min_per_cell`` / ``max_per_cell`` of ``None`` mean the defaults
-    ``max(1, per_cell // 4)`` and ``4 * per_cell`` (see :attr:`limits`).
-    ``subgrid_diffusion`` is the coefficient ``d`` of the markers' subgrid
-    temperature diffusion (:mod:`fdmm.subgrid`); 0 (the default) switches it off.
-    """
-
-    per_cell: Integer = Field(16, ge=1, description="Markers per cell at the start.")
-    layout: MarkerLayout = Field("regular", validate_default=True, description="Seeding pattern.")
-    seed: Integer = Field(0, ge=0, description="Random seed (jittered, random layouts).")
-    min_per_cell: Integer | None = Field(None, ge=0, description="Population control: fewest markers per "
-                                                                 "cell (default per_cell // 4, at least 1).")
-    max_per_cell: Integer | None = Field(None, ge=1, description="Population control: most markers per cell "
-                                                                 "(default 4 per_cell).")
-    outside: OutsidePolicy = Field("remove", description="Markers that leave the domain.")
-    subgrid_diffusion: float = Field(0.0, ge=0.0, description="Subgrid temperature diffusion coefficient d "
-                                                              "(0: off).")
-
-    @field_validator("layout")
-    @classmethod
-    def _square(cls, v: str, info: ValidationInfo) -> str:
-        n = info.data.get("per_cell")
-        if isinstance(n, int) and v in ("regular", "jittered") and math.isqrt(n) ** 2 != n:
-            k = math.isqrt(n)
-            raise problem(f"layout {v!r} needs a perfect square (k x k markers per cell), got {n}; "
-                          f"nearest: {k * k} or {(k + 1) ** 2}", "../per_cell")
-        return v
-
-    @field_validator("min_per_cell", "max_per_cell")
-    @classmethod
-    def _around(cls, v: int | None, info: ValidationInfo) -> int | None:
-        n = info.data.get("per_cell")
-        if v is None or not isinstance(n, int):
-            return v
-        if info.field_name == "min_per_cell" and v > n:
-            raise problem(f"must be <= per_cell = {n}, got {v}")
-        if info.field_name == "max_per_cell" and v < n:
-            raise problem(f"must be >= per_cell = {n}, got {v}")
-        return v
-
-    @property
-    def limits(self) -> tuple[int, int]:
-        """``(min, max)`` markers per cell for population control, defaults resolved."""
-        lo = self.min_per_cell if self.min_per_cell is not None else max(1, self.per_cell // 4)
-        hi = self.max_per_cell if self.max_per_cell is not None else 4 * self.per_cell
-        return lo, hi
 
 
 class TimeConfig(Section):
