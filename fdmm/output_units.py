@@ -40,7 +40,7 @@ DIAGNOSTIC_UNITS: dict[str, str] = {
     "repeats": "1", "T_mean": "K", "T_max_change": "K", "heat_content": "J/m", "nu_top": "1", "nu_bottom": "1",
     "dt_courant": "s", "heating": "W/m",
     **{f"heat_flow_{side}": "W/m" for side in ("left", "right", "bottom", "top")},
-    "heat_content_start": "J/m", "subgrid_max_change": "K", "steady_change": "1", "eta_cut_min": "1",
+    "heat_content_start": "J/m", "subgrid_max_change": "K", "increment_defect": "K", "steady_change": "1", "eta_cut_min": "1",
     "eta_cut_max": "1", "nonlinear_iterations": "1", "nonlinear_residual": "1", "nonlinear_unconverged": "1",
     "nonlinear_inner": "1", "topography_max": "m", "topography_min": "m", "topography_mean": "m",
     "surface_eroded": "1", "surface_deposited": "1",

@@ -61,7 +61,7 @@ DIAGNOSTIC_COLUMNS = [
     "heat_content_start", "subgrid_max_change", "steady_change", "eta_cut_min", "eta_cut_max",
     "nonlinear_iterations", "nonlinear_residual", "nonlinear_unconverged", "nonlinear_inner",
     "topography_max", "topography_min", "topography_mean", "surface_eroded", "surface_deposited",
-    "stokes_iterations", "markers_added_support", "support_fallback",
+    "stokes_iterations", "markers_added_support", "support_fallback", "increment_defect",
 ]
 #: Most repeats of a step's energy solve with a proportionally smaller ``dt``.
 MAX_REPEATS = 20

@@ -49,12 +49,27 @@ at 41 x 41 nodes the difference to relaxing towards the interpolator's value,
 which holds the first centre's value up to the wall, is small: +0.2 % on the
 mean Nu, about the uncertainty of a 100-step mean; docs/thermal.md.)
 
+The grid's view of the markers' change. The markers take ``to_markers(dT_rem)`` and the
+grid sees ``to_grid`` of what they took: the round trip ``R = to_grid o to_markers`` is a
+smoothing, so the grid sees ``R dT_rem``, not ``dT_rem``. Where the solved change is
+sharp (the conduction in a thermal boundary layer) the grid loses part of it every step:
+the markers stay too hot under a cold wall and too cold over a hot one, the boundary
+layer grows sharper than the grid solve has it, and the wall flux too large (on Blankenbach
+1a at 65 nodes, +0.3 % on Nu; on 2a, where the two boundary layers differ, the loss is
+also a net heat source, 2 % of Nu). ``[markers] increment_correction = n`` sweeps of
+defect correction (:func:`increment_to_markers`) give the markers a change whose
+grid view is the solved one: ``delta <- delta + (dT_rem - R delta)``, starting from
+``delta = dT_rem``; each sweep squares the remaining smooth error ``(1 - R)^k dT_rem``
+(two passes over the markers a sweep). A sweep whose defect grows (a round trip with
+eigenvalues outside ``(0, 2)``) is not taken. docs/thermal.md has the measurements.
+
 Nothing here touches the model: :func:`subgrid_update` takes arrays and an
 interpolator and returns the per-marker change; :mod:`fdmm.stepping` applies it.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,6 +79,11 @@ from fdmm.markers import Markers
 
 #: Grid location of the temperature (the energy solver's unknowns).
 LOCATION = "centres"
+#: A correction sweep whose largest defect grows by more than this factor is not taken: the round
+#: trip amplifies. (Modes the round trip nearly removes stagnate, and the largest defect may then
+#: grow a little in a sweep that still shrinks the smooth part: a sweep is not refused for that, so
+#: that nearby runs take the same sweeps.)
+DIVERGING = 1.5
 
 
 class SubgridError(ValueError):
@@ -84,12 +104,16 @@ class SubgridResult:
         ``dT_sub`` on the grid (heat-capacity weighted).
     dT_remaining : ndarray, shape ``grid.shape("centres")``
         ``dT_grid - dT_subgrid_grid``.
+    defect : float
+        The largest part of ``dT_remaining`` the grid does not see in the markers' change
+        (:func:`increment_to_markers`; NaN without correction sweeps).
     """
 
     dT_markers: np.ndarray
     dT_subgrid_markers: np.ndarray
     dT_subgrid_grid: np.ndarray
     dT_remaining: np.ndarray
+    defect: float = math.nan
 
 
 def diffusion_time(rhocp: np.ndarray, k: np.ndarray, grid: Grid) -> np.ndarray:
@@ -222,9 +246,56 @@ def relaxation(T_markers: np.ndarray, T_grid_at_markers: np.ndarray, dt: float, 
     return (T_grid_at_markers - T_markers) * -np.expm1(-d * dt / tdiff)
 
 
+def increment_to_markers(change: np.ndarray, markers: Markers, grid: Grid, interpolator,
+                         sweeps: int = 0) -> tuple[np.ndarray, float]:
+    """The markers' share of a grid change, corrected so that the grid sees the change again.
+
+    With ``sweeps = 0`` it is ``interpolator.to_markers(change)``, whose grid view
+    ``to_grid(to_markers(change))`` is a smoothed ``change``. Each sweep adds the
+    interpolated defect, ``delta <- delta + to_markers(change - to_grid(delta))``, so the grid
+    view approaches ``change`` (the smooth part of the defect is squared every sweep). A
+    sweep that grows the largest defect more than :data:`DIVERGING` times is not taken, and
+    the iteration stops.
+
+    Parameters
+    ----------
+    change : ndarray, shape ``grid.shape("centres")``
+        The grid change to carry to the markers.
+    markers : Markers
+    grid : Grid
+    interpolator : interpolators.base.Interpolator
+    sweeps : int
+        Defect-correction sweeps (>= 0); each is two passes over the markers, and the
+        first needs one more (the plain transfer's defect).
+
+    Returns
+    -------
+    values : ndarray, shape ``(len(markers),)``
+        The change of each marker.
+    defect : float
+        The largest ``|change - to_grid(values)|`` (NaN with ``sweeps = 0``, where it is not computed).
+    """
+    if isinstance(sweeps, bool) or int(sweeps) != sweeps or sweeps < 0:
+        raise SubgridError(f"increment correction sweeps must be an integer >= 0, got {sweeps!r}")
+    change = np.asarray(change, dtype=float)
+    values = interpolator.to_markers(change, grid, LOCATION, markers)
+    if sweeps == 0:
+        return values, math.nan
+    defect = change - interpolator.to_grid(markers, values, grid, LOCATION)
+    size = float(np.abs(defect).max())
+    for _ in range(int(sweeps)):
+        trial = values + interpolator.to_markers(defect, grid, LOCATION, markers)
+        trial_defect = change - interpolator.to_grid(markers, trial, grid, LOCATION)
+        trial_size = float(np.abs(trial_defect).max())
+        if not trial_size <= DIVERGING * size:  # the round trip amplifies this defect: keep what we have
+            break
+        values, defect, size = trial, trial_defect, trial_size
+    return values, size
+
+
 def subgrid_update(markers: Markers, T_markers: np.ndarray, T_grid: np.ndarray, dT_grid: np.ndarray, dt: float,
                    rhocp: np.ndarray, k: np.ndarray, grid: Grid, interpolator, d: float,
-                   rhocp_grid: np.ndarray | None = None, walls: dict | None = None) -> SubgridResult:
+                   rhocp_grid: np.ndarray | None = None, walls: dict | None = None, sweeps: int = 0) -> SubgridResult:
     """The markers' temperature change over one step, with subgrid diffusion.
 
     Parameters
@@ -254,6 +325,8 @@ def subgrid_update(markers: Markers, T_markers: np.ndarray, T_grid: np.ndarray, 
         Wall temperatures (:func:`wall_temperatures`). When given (even empty), the
         grid temperature at the markers is :func:`temperature_at_markers`, which
         honours the walls; when ``None``, ``interpolator.to_markers(T_grid)``.
+    sweeps : int
+        Defect-correction sweeps of the remaining change (:func:`increment_to_markers`).
 
     Returns
     -------
@@ -279,8 +352,8 @@ def subgrid_update(markers: Markers, T_markers: np.ndarray, T_grid: np.ndarray, 
             raise SubgridError(f"{name} has shape {np.shape(a)}, expected {want}")
     if d == 0.0 or dt == 0.0:
         zeros_m, zeros_g = np.zeros(n), np.zeros(shape)
-        return SubgridResult(interpolator.to_markers(dT_grid, grid, LOCATION, markers), zeros_m, zeros_g,
-                             np.array(dT_grid, dtype=float, copy=True))
+        values, defect = increment_to_markers(dT_grid, markers, grid, interpolator, sweeps)
+        return SubgridResult(values, zeros_m, zeros_g, np.array(dT_grid, dtype=float, copy=True), defect)
     rhocp = np.asarray(rhocp, dtype=float)
     k = np.asarray(k, dtype=float)
     if not (np.all(rhocp > 0) and np.all(k > 0)):
@@ -297,8 +370,8 @@ def subgrid_update(markers: Markers, T_markers: np.ndarray, T_grid: np.ndarray, 
         raise SubgridError(f"rhocp_grid has shape {np.shape(rhocp_grid)}, expected {shape}")
     dT_sub_grid = interpolator.to_grid(markers, rhocp * dT_sub, grid, LOCATION) / rhocp_grid
     dT_rem = np.asarray(dT_grid, dtype=float) - dT_sub_grid
-    dT_markers = dT_sub + interpolator.to_markers(dT_rem, grid, LOCATION, markers)
-    return SubgridResult(dT_markers, dT_sub, dT_sub_grid, dT_rem)
+    values, defect = increment_to_markers(dT_rem, markers, grid, interpolator, sweeps)
+    return SubgridResult(dT_sub + values, dT_sub, dT_sub_grid, dT_rem, defect)
 
 
 def markers_temperature_step(model, fields, props: dict, res, dt: float) -> dict[str, float]:
@@ -306,21 +379,27 @@ def markers_temperature_step(model, fields, props: dict, res, dt: float) -> dict
 
     Without subgrid diffusion (``markers.subgrid_diffusion = 0``) the grid change ``dT`` is
     interpolated to the markers; with it, :func:`subgrid_update` splits it into the markers'
-    own relaxation and the remaining change. Returns the diagnostics column of the subgrid
-    part (``subgrid_max_change``), empty without it.
+    own relaxation and the remaining change. ``markers.increment_correction`` sweeps correct the
+    interpolated change so that the grid sees the solved one (:func:`increment_to_markers`).
+    Returns the diagnostics columns: the subgrid part's largest change (``subgrid_max_change``,
+    with subgrid diffusion) and the largest change the grid does not see (``increment_defect``,
+    with correction sweeps).
     """
     m, grid = model.markers, model.grid
-    d = model.config.markers.subgrid_diffusion
+    d, sweeps = model.config.markers.subgrid_diffusion, model.config.markers.increment_correction
     if d <= 0:
-        m.fields["T"][:] += model.interpolator.to_markers(res.dT, grid, LOCATION, m)
-        return {}
+        values, defect = increment_to_markers(res.dT, m, grid, model.interpolator, sweeps)
+        m.fields["T"][:] += values
+        return {} if sweeps == 0 else {"increment_defect": defect}
     sub = subgrid_update(m, m.fields["T"], fields.T, res.dT, dt, model.materials.rho_cp(m.fields["phase"], props),
                          props["conductivity"], grid, model.interpolator, d, rhocp_grid=fields.rhocp,
-                         walls=wall_temperatures(model.energy.bcs, grid))
+                         walls=wall_temperatures(model.energy.bcs, grid), sweeps=sweeps)
     m.fields["T"][:] += sub.dT_markers
-    return {"subgrid_max_change": float(np.abs(sub.dT_subgrid_markers).max())}
+    row = {"subgrid_max_change": float(np.abs(sub.dT_subgrid_markers).max())}
+    return row if sweeps == 0 else {**row, "increment_defect": sub.defect}
 
 
-__all__ = ["LOCATION", "SubgridError", "SubgridResult", "diffusion_time", "relaxation", "subgrid_update",
+__all__ = ["LOCATION", "SubgridError", "SubgridResult", "diffusion_time", "increment_to_markers", "relaxation",
+           "subgrid_update",
            "markers_temperature_step",
            "temperature_at_markers", "wall_temperatures"]

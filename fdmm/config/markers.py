@@ -30,6 +30,8 @@ class MarkersConfig(Section):
     ``max(1, per_cell // 4)`` and ``4 * per_cell`` (see :attr:`limits`).
     ``subgrid_diffusion`` is the coefficient ``d`` of the markers' subgrid
     temperature diffusion (:mod:`fdmm.subgrid`); 0 (the default) switches it off.
+    ``increment_correction``: sweeps that make the grid see the solved temperature change
+    again after it is carried to the markers (:func:`fdmm.subgrid.increment_to_markers`).
     """
 
     per_cell: Integer = Field(16, ge=1, description="Markers per cell at the start.")
@@ -42,6 +44,8 @@ class MarkersConfig(Section):
     outside: OutsidePolicy = Field("remove", description="Markers that leave the domain.")
     subgrid_diffusion: float = Field(0.0, ge=0.0, description="Subgrid temperature diffusion coefficient d "
                                                               "(0: off).")
+    increment_correction: Integer = Field(0, ge=0, le=10, description="Defect-correction sweeps of the "
+                                          "temperature change carried to the markers (0: plain interpolation).")
 
     @field_validator("layout")
     @classmethod
