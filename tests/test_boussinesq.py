@@ -167,7 +167,9 @@ def _temperatures(extra, steps=10):
     base = ["domain.nx=17", "domain.ny=17", "markers.per_cell=9", "markers.layout=regular"]
     model = Model(load_model("blankenbach-1a", overrides=base + extra))
     rows = [model.advance().row for _ in range(steps)]
-    return model.markers.fields["T"].copy(), rows
+    # by marker id: the markers are sorted by cell every step, and two runs whose markers sit a
+    # round-off apart on either side of a cell edge hold them in different orders
+    return model.markers.fields["T"][np.argsort(model.markers.ids)], rows
 
 
 def test_boussinesq_run_is_the_small_expansivity_limit():
@@ -177,7 +179,9 @@ def test_boussinesq_run_is_the_small_expansivity_limit():
     (g = 1e4) and alpha = 1e-4 (g = 1e8) agree to 2e-11 (measured). The old mode, where rho Cp follows
     rho0 (1 - alpha T), tends to it as alpha -> 0 at first order: max |T - T_B| = 1.3e-4 at
     alpha = 1e-2, 1.3e-5 at 1e-3 (measured; 1.3e-6 at the built-in 1e-4), and with alpha = 1
-    (rho Cp from 1 to 0 across the layer) the temperature is off by 0.5 and vrms by 9 %.
+    (rho Cp from 1 to 0 across the layer) the temperature is off by 0.034 and vrms by 9 %. (Markers
+    compared by id: compared by position in the array, as this test once did, two runs' markers
+    near a cell edge sorted differently and read as 0.5 apart.)
     """
     T_b, rows_b = _temperatures(["physics.boussinesq=true", "materials.fluid.density.alpha=1.0"])
     T_b4, rows_b4 = _temperatures(["physics.boussinesq=true"])
@@ -191,4 +195,4 @@ def test_boussinesq_run_is_the_small_expansivity_limit():
     assert 8.0 < errors[1e-2] / errors[1e-3] < 12.0  # first order in alpha
     assert 1e-6 < errors[1e-3] < 3e-5
     T_one, rows_one = _temperatures(["materials.fluid.density.alpha=1.0"])
-    assert np.abs(T_one - T_b).max() > 0.1 and rows_one[-1]["vrms"] < 0.95 * rows_b[-1]["vrms"]
+    assert np.abs(T_one - T_b).max() > 100 * errors[1e-2] and rows_one[-1]["vrms"] < 0.95 * rows_b[-1]["vrms"]
