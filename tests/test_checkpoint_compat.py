@@ -14,7 +14,9 @@ both versions.
 
 The old run's ``vrms`` column is the cell-centre average (``vrms("centres")``, the definition
 before the staggered quadrature); the continued run is made to write that one so the column
-still tells whether the flow is the old run's.
+still tells whether the flow is the old run's. Likewise the old run carried the temperature change
+to the markers by plain interpolation (``markers.increment_correction = 0``, the default before the
+correction sweeps); the continued run is given that setting.
 """
 
 from __future__ import annotations
@@ -61,7 +63,7 @@ def test_old_checkpoint_continues_as_the_old_run_did(model, tmp_path, monkeypatc
     centres = StokesSolution.vrms
     monkeypatch.setattr(StokesSolution, "vrms", lambda self, quadrature="centres": centres(self, quadrature))
     shutil.copy(DATA / model / "checkpoint_000003.npz", tmp_path)
-    runner = Runner.from_checkpoint(tmp_path / "checkpoint_000003.npz")
+    runner = Runner.from_checkpoint(tmp_path / "checkpoint_000003.npz", overrides=["markers.increment_correction=0"])
     assert runner.model.config.solver.backend == "superlu"
     runner.run(steps=3, quiet=True)
     old = _rows(DATA / model / "diagnostics.csv")

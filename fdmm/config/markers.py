@@ -44,7 +44,7 @@ class MarkersConfig(Section):
     outside: OutsidePolicy = Field("remove", description="Markers that leave the domain.")
     subgrid_diffusion: float = Field(0.0, ge=0.0, description="Subgrid temperature diffusion coefficient d "
                                                               "(0: off).")
-    increment_correction: Integer = Field(0, ge=0, le=10, description="Defect-correction sweeps of the "
+    increment_correction: Integer = Field(2, ge=0, le=10, description="Defect-correction sweeps of the "
                                           "temperature change carried to the markers (0: plain interpolation).")
 
     @field_validator("layout")
