@@ -52,11 +52,10 @@ mean Nu, about the uncertainty of a 100-step mean; docs/thermal.md.)
 The grid's view of the markers' change. The markers take ``to_markers(dT_rem)`` and the
 grid sees ``to_grid`` of what they took: the round trip ``R = to_grid o to_markers`` is a
 smoothing, so the grid sees ``R dT_rem``, not ``dT_rem``. Where the solved change is
-sharp (the conduction in a thermal boundary layer) the grid loses part of it every step:
-the markers stay too hot under a cold wall and too cold over a hot one, the boundary
-layer grows sharper than the grid solve has it, and the wall flux too large (on Blankenbach
-1a at 65 nodes, +0.3 % on Nu; on 2a, where the two boundary layers differ, the loss is
-also a net heat source, 2 % of Nu). ``[markers] increment_correction = n`` sweeps of
+sharp (the conduction in a thermal boundary layer) the grid loses part of it every step
+and the markers' boundary layer departs from the grid solve's, the wall flux with it (on
+Blankenbach 1a at 65 nodes Nu +0.3 % too large, on 1c -0.8 % too small; on 2a, where the two
+boundary layers differ, the loss is also a net heat source of 2 % of Nu). ``[markers] increment_correction = n`` sweeps of
 defect correction (:func:`increment_to_markers`) give the markers a change whose
 grid view is the solved one: ``delta <- delta + (dT_rem - R delta)``, starting from
 ``delta = dT_rem``; each sweep squares the remaining smooth error ``(1 - R)^k dT_rem``
