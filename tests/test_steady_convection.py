@@ -88,3 +88,13 @@ def test_blankenbach_2a_converges_at_second_order():
         order = math.log2(errs[33][k] / errs[65][k])
         assert 1.8 < order < 2.4, (name, errs, order)
     assert errs[65][0] > 0 > errs[65][1] and abs(errs[65][0]) < 0.03 and abs(errs[65][1]) < 0.03
+
+
+def test_the_command_prints_each_case(capsys):
+    from fdmm.verification.steady_convection import main
+
+    assert main(["--nodes", "17", "--advection", "central", "--case", "1a", "1b"]) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()[1:]]
+    assert [r[:3] for r in rows] == [["1a", "central", "17"], ["1b", "central", "17"]]
+    # Ra 1e5 against 1e4: Nu about twice (the references: 10.53 / 4.88), vrms 4.5 times (193.2 / 42.86)
+    assert float(rows[1][4]) > 1.8 * float(rows[0][4]) and float(rows[1][10]) > 4.0 * float(rows[0][10])

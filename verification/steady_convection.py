@@ -16,7 +16,7 @@ slip). The two are coupled by Picard iteration: ``T_{k+1}`` solves ``(K + C(v_k)
 the cell Peclet number ``vmax h / kappa`` stays near 2 or below: 1a (vmax about 70) at 33 nodes
 and finer.
 
-Case 2a (``viscosity_contrast = 1000``: ``eta = exp(-ln(1000) T)``, Ra 1e4 at the top's
+Cases 1b and 1c are 1a at ``Ra = 1e5`` and ``1e6`` (:data:`CASES`). Case 2a (``viscosity_contrast = 1000``: ``eta = exp(-ln(1000) T)``, Ra 1e4 at the top's
 viscosity) takes the viscosity at the centres from their temperature and at the basic nodes
 from the mean temperature of the four cells around them (the geometric mean of their
 viscosities; the wall temperature on a fixed wall), as the marker runs' geometric averaging
@@ -43,10 +43,19 @@ from fdmm.stokes import StokesSolution, StokesSolver
 
 #: Blankenbach et al. (1989), case 1a (Ra = 1e4): best estimates of Nu and vrms (units kappa / H).
 BLANKENBACH_1A = {"nu": 4.884409, "vrms": 42.864947}
+#: Blankenbach et al. (1989), cases 1b (Ra = 1e5) and 1c (Ra = 1e6), isoviscous: best estimates.
+BLANKENBACH_1B = {"nu": 10.534368, "vrms": 193.21454}
+BLANKENBACH_1C = {"nu": 21.972465, "vrms": 833.98977}
 #: Blankenbach et al. (1989), case 2a (Ra = 1e4, viscosity contrast 1000): best estimates.
 BLANKENBACH_2A = {"nu": 10.0660, "vrms": 480.4334}
-#: The cases :func:`main` runs: ``(reference, viscosity contrast)``.
-CASES = {"1a": (BLANKENBACH_1A, 1.0), "2a": (BLANKENBACH_2A, 1000.0)}
+#: The cases :func:`main` runs: reference and the :func:`steady_convection` arguments (the
+#: relaxation each needs to converge from the one-cell start).
+CASES = {
+    "1a": (BLANKENBACH_1A, {"rayleigh": 1e4}),
+    "1b": (BLANKENBACH_1B, {"rayleigh": 1e5, "relax": 0.5, "tol": 1e-9}),
+    "1c": (BLANKENBACH_1C, {"rayleigh": 1e6, "relax": 0.3, "tol": 1e-9}),
+    "2a": (BLANKENBACH_2A, {"rayleigh": 1e4, "viscosity_contrast": 1000.0, "relax": 0.5, "tol": 1e-9}),
+}
 
 
 class SteadyConvectionError(RuntimeError):
@@ -232,11 +241,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'case':<4} {'advection':<9} {'nodes':>5} {'its':>4} {'Nu top':>18} {'Nu bottom':>18} {'vrms':>19} "
           f"{'vrms centres':>19}")
     for case in args.case:
-        ref, contrast = CASES[case]
-        run = steady_1a if contrast == 1.0 else steady_2a
+        ref, kwargs = CASES[case]
         for scheme in args.advection:
             for n in args.nodes:
-                s = run(n, advection=scheme)
+                s = steady_convection(n, advection=scheme, **kwargs)
                 vc = s.solution.vrms("centres")
                 cells = [f"{v:.5f} ({(v / r - 1) * 100:+.3f} %)" for v, r in
                          ((s.nu_top, ref["nu"]), (s.nu_bottom, ref["nu"]), (s.vrms, ref["vrms"]), (vc, ref["vrms"]))]
