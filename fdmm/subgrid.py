@@ -32,7 +32,8 @@ the energy solver computed from it):
 5. the marker update ``T_m += dT_sub,m + to_markers(dT_rem)``.
 
 By construction ``dT_sub,grid + dT_rem == dT_grid`` exactly: the change the
-grid sees is the solved one, and subgrid diffusion only redistributes heat
+markers are given adds up to the solved one (what the grid sees back of
+``to_markers(dT_rem)``: below), and subgrid diffusion only redistributes heat
 among the markers of a cell. With ``d = 0`` (or markers that already carry the
 grid field) ``dT_sub = 0`` and the update is the plain ``to_markers(dT_grid)``.
 
