@@ -155,19 +155,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise CLIError(f"--steps must be a whole number >= 0, got {args.steps}")
     if args.out is not None and not args.out.strip():
         raise CLIError("--out must name a folder")
+    if args.refill is not None and (args.restart is None or args.refill < 1):
+        raise CLIError(f"--refill must be a whole number >= 1, got {args.refill}" if args.restart is not None
+                       else "--refill applies to a restart on another grid (--restart with a new domain)")
     end_time = _end_time(args.end_time) if args.end_time is not None else None
     if args.restart is not None:
         if not args.restart.strip():
             raise CLIError("--restart must name a checkpoint file (checkpoint_<step>.npz)")
         if args.model:
             raise CLIError("give either MODEL or --restart, not both (a checkpoint carries its model)")
-        _check_restart(args.restart, args.set)
-        runner = Runner.from_checkpoint(args.restart, args.out, args.set, overwrite=args.overwrite)
+        _check_restart(args.restart, args.set, args.refill)
+        runner = Runner.from_checkpoint(args.restart, args.out, args.set, refill_to=args.refill,
+                                        overwrite=args.overwrite)
         if runner.regrid_report is not None:
-            g = runner.model.grid
+            g, lo = runner.model.grid, runner.model.min_per_cell
+            filled = f"filled to {args.refill} a cell once; " if args.refill is not None else ""
             print(f"restart on a new grid ({g.nx} x {g.ny} nodes): population control added "
                   f"{runner.regrid_report.added} and removed {runner.regrid_report.removed} markers "
-                  f"(markers.min_per_cell = {runner.model.min_per_cell})")
+                  f"({filled}markers.min_per_cell = {lo} from here on)")
     else:
         cfg = load_model(args.model or "falling-block", overrides=args.set or None)
         out = args.out or cfg.output.directory or "out"
@@ -188,12 +193,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 128 + (summary.signal or signal.SIGINT) if summary.interrupted else 0  # 130 Ctrl-C, 143 SIGTERM
 
 
-def _check_restart(path: str, overrides: list[str]) -> None:
+def _check_restart(path: str, overrides: list[str], refill: int | None = None) -> None:
     """Refuse a restart whose model (with ``--set``) needs a marker temperature the checkpoint lacks.
 
     A checkpoint of a model without temperature has markers that have moved since t = 0; the
     model's initial temperature describes t = 0, so giving it to the moved markers would be a
-    temperature that no run ever had. Such a model is started anew instead.
+    temperature that no run ever had. Such a model is started anew instead. A ``--refill`` on
+    the checkpoint's own grid is refused too: such a restart is never refilled (it continues bit
+    for bit).
     """
     from fdmm.checkpoint import checkpoint_model
     from fdmm.config import ConfigError, load_model
@@ -204,6 +211,9 @@ def _check_restart(path: str, overrides: list[str]) -> None:
         cfg = load_model(toml, overrides=overrides or None)
     except ConfigError as exc:
         raise ConfigError(exc.errors, f"of checkpoint {path!r}") from None
+    if refill is not None and cfg.domain == load_model(toml).domain:
+        raise CLIError(f"--refill {refill}: the restart is on the checkpoint's own grid, which is never refilled "
+                       "(it continues bit for bit); --refill goes with a new domain (--set domain.nx=...)")
     needs = bool(cfg.physics.energy) or MaterialTable.from_config(cfg).needs_temperature()
     if needs and "T" not in fields:
         why = "physics.energy = true" if cfg.physics.energy else "a temperature-dependent material law"
@@ -336,6 +346,9 @@ def _add_run(sub) -> None:
                    help="override a model-file value, e.g. --set domain.nx=101 (repeatable)")
     r.add_argument("--restart", default=None, metavar="CHECKPOINT",
                    help="continue from a checkpoint file (with --set, also on another grid: docs/running.md)")
+    r.add_argument("--refill", type=int, default=None, metavar="N",
+                   help="on a restart on another grid: fill every cell to N markers once before the first step "
+                        "(default markers.min_per_cell); later steps keep the model's limits")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--overwrite", action="store_true",
                    help="replace another run's outputs in the output folder (default: refuse the folder)")

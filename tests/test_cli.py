@@ -66,3 +66,50 @@ def test_an_unusable_output_folder_is_one_line(tmp_path, capsys, where):
     assert err.startswith("fdmm: error: ") and str(f) in err and "Traceback" not in err
     with pytest.raises(OSError if where == "under-file" else ValueError):
         main(["--debug", "run", "falling-block", "--out", str(out), "--quiet"])
+
+
+def _coarse_run(tmp_path):
+    small = ["domain.nx=9", "domain.ny=9", "markers.per_cell=16", "output.png=false", "output.paraview=false",
+             "output.checkpoint_every=2"]
+    assert main(["run", "blankenbach-1a", *[f"--set={s}" for s in small], "--steps", "2", "--quiet",
+                 "--out", str(tmp_path / "coarse")]) == 0
+    return tmp_path / "coarse" / "checkpoint_000002.npz"
+
+
+def test_refill_fills_a_finer_grid_once(tmp_path, capsys):
+    """``--refill N`` fills every cell of the new grid to N markers before the first step; the model's own
+    minimum (per_cell // 4 = 4) holds afterwards, so the count does not keep growing as with
+    ``--set markers.min_per_cell=16``."""
+    ck = _coarse_run(tmp_path)
+    capsys.readouterr()
+    assert main(["run", "--restart", str(ck), "--set", "domain.nx=17", "--set", "domain.ny=17", "--refill", "16",
+                 "--steps", "1", "--quiet", "--out", str(tmp_path / "fine")]) == 0
+    out = capsys.readouterr().out
+    assert "filled to 16 a cell once; markers.min_per_cell = 4 from here on" in out
+    import csv
+    with open(tmp_path / "fine" / "diagnostics.csv") as fh:
+        rows = list(csv.DictReader(line for line in fh if not line.startswith("#")))
+    assert int(rows[-1]["markers"]) >= 16 * 16 * 16 - int(rows[-1]["markers_removed"])
+
+
+@pytest.mark.parametrize("extra,words", [
+    ([], "--refill 16: the restart is on the checkpoint's own grid"),
+    (["--set", "domain.nx=17", "--refill", "0"], "--refill must be a whole number >= 1, got 0"),
+])
+def test_bad_refills_are_refused(tmp_path, capsys, extra, words):
+    ck = _coarse_run(tmp_path)
+    capsys.readouterr()
+    argv = ["run", "--restart", str(ck), *extra, "--quiet", "--out", str(tmp_path / "next")]
+    if not extra:
+        argv += ["--refill", "16"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err
+    assert not (tmp_path / "next").exists()
+
+
+def test_refill_without_a_restart_is_refused(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "falling-block", "--refill", "16"]) == 2
+    assert "--refill applies to a restart on another grid" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
