@@ -59,8 +59,9 @@ Blankenbach 1a at 65 nodes Nu +0.3 % too large, on 1c -0.8 % too small; on 2a, w
 boundary layers differ, the loss is also a net heat source of 2 % of Nu). ``[markers] increment_correction = n`` sweeps of
 defect correction (:func:`increment_to_markers`) give the markers a change whose
 grid view is the solved one: ``delta <- delta + (dT_rem - R delta)``, starting from
-``delta = dT_rem``; each sweep squares the remaining smooth error ``(1 - R)^k dT_rem``
-(two passes over the markers a sweep). A sweep whose defect grows (a round trip with
+``delta = dT_rem``; after ``k`` sweeps the defect is ``(1 - R)^(k+1) dT_rem``, each sweep
+multiplying its smooth part (where ``1 - R`` is small) by ``1 - R`` once more (two passes over
+the markers a sweep). A sweep whose defect grows 1.5 times (a round trip with
 eigenvalues outside ``(0, 2)``) is not taken. docs/thermal.md has the measurements.
 
 Nothing here touches the model: :func:`subgrid_update` takes arrays and an
@@ -253,7 +254,8 @@ def increment_to_markers(change: np.ndarray, markers: Markers, grid: Grid, inter
     With ``sweeps = 0`` it is ``interpolator.to_markers(change)``, whose grid view
     ``to_grid(to_markers(change))`` is a smoothed ``change``. Each sweep adds the
     interpolated defect, ``delta <- delta + to_markers(change - to_grid(delta))``, so the grid
-    view approaches ``change`` (the smooth part of the defect is squared every sweep). A
+    view approaches ``change`` (each sweep multiplies the defect by ``1 - R``, ``R`` the round
+    trip: small on the smooth part). A
     sweep that grows the largest defect more than :data:`DIVERGING` times is not taken, and
     the iteration stops.
 
