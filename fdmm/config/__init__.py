@@ -50,9 +50,10 @@ from fdmm.config.load import builtin_models, load_model
 from fdmm.config.model import ModelConfig
 from fdmm.config.overrides import apply_overrides
 from fdmm.config.rayleigh import rayleigh_number
-from fdmm.config.sections import (ADIABATIC_FORMS, DEFAULT_OUTPUT_FIELDS, OUTSIDE_POLICIES, DomainConfig,
-                                  InterpolatorConfig, MarkersConfig, MaterialConfig, ModelInfo, NonlinearConfig,
-                                  OutputConfig, PhysicsConfig, SolverConfig, TimeConfig, UnitsConfig)
+from fdmm.config.markers import OUTSIDE_POLICIES, MarkersConfig
+from fdmm.config.sections import (ADIABATIC_FORMS, DEFAULT_OUTPUT_FIELDS, DomainConfig, InterpolatorConfig,
+                                  MaterialConfig, ModelInfo, NonlinearConfig, OutputConfig, PhysicsConfig, SolverConfig,
+                                  TimeConfig, UnitsConfig)
 from fdmm.config.sides import BoundaryConfig, TemperatureSideConfig, VelocitySideConfig
 from fdmm.config.temperature import initial_temperature
 from fdmm.config.toml import dumps_toml

@@ -18,9 +18,10 @@ from fdmm.config.layout import ShapeEntry
 from fdmm.config.rayleigh import rayleigh_reference
 from fdmm.config.free_surface import FreeSurfaceConfig, check_free_surface
 from fdmm.config.rheology import ElasticityConfig, check_elasticity
-from fdmm.config.sections import (DomainConfig, InitialTemperatureConfig, InterpolatorConfig, MarkersConfig,
-                                  MaterialConfig, Materials, ModelInfo, NonlinearConfig, OutputConfig, PhysicsConfig,
-                                  SolverConfig, TimeConfig, UnitsConfig)
+from fdmm.config.markers import MarkersConfig
+from fdmm.config.sections import (DomainConfig, InitialTemperatureConfig, InterpolatorConfig, MaterialConfig,
+                                  Materials, ModelInfo, NonlinearConfig, OutputConfig, PhysicsConfig, SolverConfig,
+                                  TimeConfig, UnitsConfig)
 from fdmm.config.sides import BoundaryConfig
 from fdmm.expressions import BUILTIN_CONSTANTS, FUNCTIONS, Expression
 from fdmm.grid import Grid

@@ -17,7 +17,6 @@ from typing import Annotated, Any, ClassVar, Mapping
 from pydantic import AfterValidator, BeforeValidator, Field, ValidationInfo, field_validator, model_validator
 
 from fdmm.config.errors import problem, problems
-from fdmm.config.markers import OUTSIDE_POLICIES, MarkersConfig  # noqa: F401  (the [markers] section)
 from fdmm.config.rheology import PlasticityConfig
 from fdmm.config.values import (Doc, Duration, Integer, MaterialName, Number, Section, choice, context, expression,
                                 is_number, is_si, law, number_or_expression, number_pair, string_list)
