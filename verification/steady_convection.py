@@ -160,9 +160,8 @@ def viscosities(T: np.ndarray, contrast: float, top: float = 0.0, bottom: float 
     """
     b = np.log(contrast)
     Te = np.pad(T, 1, mode="edge")  # insulating sides: the cell beside the wall
-    Te[0, :], Te[-1, :] = 2.0 * bottom - Te[1, :], 2.0 * top - Te[-2, :]  # linear to the wall
     Tn = 0.25 * (Te[1:, 1:] + Te[:-1, 1:] + Te[1:, :-1] + Te[:-1, :-1])
-    Tn[0, :], Tn[-1, :] = bottom, top
+    Tn[0, :], Tn[-1, :] = bottom, top  # the wall rows: the padded rows reach only these
     return np.exp(-b * Tn), np.exp(-b * T)
 
 
