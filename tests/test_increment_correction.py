@@ -56,7 +56,7 @@ def test_the_grid_sees_the_solved_change(boundary_layers, name, layout):
     assert defect == pytest.approx(np.abs(left).max(), rel=1e-12)  # the defect it reports is the grid's
     assert np.abs(left).max() < 0.7 * np.abs(plain).max()
     assert abs(left.sum()) < 0.5 * abs(plain.sum())
-    more, defect4 = increment_to_markers(change, m, grid, it, 4)
+    _, defect4 = increment_to_markers(change, m, grid, it, 4)
     assert defect4 < defect  # every sweep taken shrinks it
 
 
