@@ -328,14 +328,12 @@ class SteadyStateDetector:
         -------
         bool
         """
-        for q in self.quantities:
-            v = row.get(q)
-            if v is None or v == "":
-                continue
-            self._history[q].append(float(v))
-        self._times.append((row.get("step"), row.get("time")))
+        self._record(row)
         seen = {q: h for q, h in self._history.items() if len(h) > 0}
-        stats = {q: window_stats(h, self.window) for q, h in seen.items()}
+        if any(len(h) < 2 * self.window for h in seen.values()):
+            stats = {q: None for q in seen}  # window_stats's None, without copying the history
+        else:
+            stats = {q: window_stats(h, self.window) for q, h in seen.items()}
         if not stats or any(s is None for s in stats.values()):
             self.stats, self.change, passed = {}, math.inf, False
         else:
@@ -357,9 +355,31 @@ class SteadyStateDetector:
         """The largest relative step-to-step spread of the monitored quantities (nan before two windows)."""
         return max((s.noise for s in self.stats.values()), default=math.nan)
 
+    def _record(self, row: Mapping[str, object]) -> None:
+        """Add one row's values to the history, without testing them."""
+        for q in self.quantities:
+            v = row.get(q)
+            if v is None or v == "":
+                continue
+            self._history[q].append(float(v))
+        self._times.append((row.get("step"), row.get("time")))
+
     def prime(self, rows: Iterable[Mapping[str, object]]) -> bool:
-        """Feed earlier rows (a restarted run) and return :attr:`steady`."""
-        for r in rows:
+        """Feed earlier rows (a restarted run) and return :attr:`steady`.
+
+        Only the last ``window`` rows are tested, as :meth:`update` would test them; the
+        earlier rows only fill the history. The verdict, then and at every later step,
+        depends on nothing else (it needs the last ``window`` tests to have passed), so
+        :attr:`steady`, :attr:`stats` and :attr:`change` are those of feeding every row to
+        :meth:`update`, and :attr:`held` counts from the first tested row. Testing every
+        row cost ``O(rows x window)``: minutes for a run of 50,000 steps restarted with a
+        window of thousands of steps.
+        """
+        rows = list(rows)
+        cut = max(len(rows) - self.window, 0)
+        for r in rows[:cut]:
+            self._record(r)
+        for r in rows[cut:]:
             self.update(r)
         return self.steady
 

@@ -220,3 +220,34 @@ def test_a_case_restarted_from_another_ones_steady_state_is_not_steady_at_once(t
     assert not summary.steady and summary.steps == first.steps + 8
     rows = read_csv(tmp_path / "1b" / "diagnostics.csv")
     assert len(rows) == first.steps + 8 and float(rows[-1]["vrms"]) > 2 * float(rows[first.steps - 1]["vrms"])
+
+
+@pytest.mark.parametrize("n, window, steady", [(1200, 50, True), (600, 50, False), (1500, 200, True),
+                                               (1000, 200, False), (120, 200, False)])
+def test_prime_gives_the_verdict_of_feeding_every_row(n, window, steady):
+    """A restart primes the detector with its earlier rows: same steady flag, statistics and change as
+    testing each row, at every later step too (a noisy constant whose test passes and fails in turn)."""
+    rows = [dict(zip(("nu_top", "vrms"), v)) for v in zip(*noisy(3, 3000).values())]
+    full, primed = SteadyStateDetector(TOL, window), SteadyStateDetector(TOL, window)
+    for r in rows[:n]:
+        full.update(r)
+    assert full.steady is steady  # the case the parameters name
+    assert primed.prime(rows[:n]) is steady
+    assert primed.change == full.change and primed.stats == full.stats
+    assert primed.held == min(full.held, window)
+    for r in rows[n:]:
+        assert primed.update(r) is full.update(r)
+        assert primed.change == full.change
+
+
+def test_prime_tests_only_the_last_window(monkeypatch):
+    """Priming N rows makes one test per row of the last window, not N (it was quadratic in N)."""
+    import fdmm.steady as steady
+    calls = []
+    real = steady.window_stats
+    monkeypatch.setattr(steady, "window_stats", lambda h, w: calls.append(1) or real(h, w))
+    rows = [dict(zip(("nu_top", "vrms"), v)) for v in zip(*noisy(4, 5000).values())]
+    det = SteadyStateDetector(TOL, 100)
+    det.prime(rows)
+    assert len(calls) == 2 * 100  # two quantities on each of the last 100 rows
+    assert det.stats and set(det.stats) == {"nu_top", "vrms"}
