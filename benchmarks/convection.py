@@ -10,10 +10,13 @@ steps (marker models carry a step-to-step noise of a few 1e-3 in Nu, so these
 are the numbers to compare) and checks that the two finest resolutions that
 converged (steady stop or end time) differ by less than 2 % in Nu_top and vrms.
 
-``--model blankenbach-1a`` / ``blankenbach-2a`` run the Blankenbach et al. (1989)
-steady cases instead (nondimensional, Ra = 1e4; 1a isoviscous, 2a with
-eta = exp(-ln(1000) T)) and compare with the published best estimates
-(1a: Nu = 4.884409, vrms = 42.864947; 2a: Nu = 10.0660, vrms = 480.4334).
+``--model blankenbach-1a`` / ``1b`` / ``1c`` / ``2a`` run the Blankenbach et al. (1989)
+steady cases instead (nondimensional; 1a, 1b, 1c isoviscous at Ra = 1e4, 1e5, 1e6, 2a at
+Ra = 1e4 with eta = exp(-ln(1000) T)) and compare with the published best estimates
+(1a: Nu = 4.884409, vrms = 42.864947; 2a: Nu = 10.0660, vrms = 480.4334;
+fdmm.verification.steady_convection.CASES). ``--from-grid`` starts them from the grid's
+own steady state at the same nodes (the energy equation advected on the grid), so that
+the marker run only adjusts to its own.
 
 Each run keeps its output folder ``OUT/<model>-<nodes>/`` (diagnostics.csv,
 snapshots, checkpoints every ``--checkpoint-every`` steps, result.json) and
@@ -27,6 +30,7 @@ Examples::
     python benchmarks/convection.py --contrasts 1e2 1e4 --nodes 51 101 201 --max-hours 2
     python benchmarks/convection.py --model blankenbach-1a --nodes 21 41 61 --end-time 1.0
     python benchmarks/convection.py --nodes 51 101 --from-coarser      # 101 starts from 51's state
+    python benchmarks/convection.py --model blankenbach-2a --nodes 65 129 --from-grid --window 1000 --tolerance 1e-3
     python benchmarks/convection.py --contrasts 1e2 --nodes 51 101 --report \
         --average-from 51="200 Myr" 101="760 Myr"                      # time averages of finished runs
 
@@ -55,11 +59,15 @@ from fdmm.output import read_csv
 from fdmm.runner import Runner
 from fdmm.steady import SteadyStateDetector
 from fdmm.stepping import Model
+from fdmm.subgrid import increment_to_markers, temperature_at_markers, wall_temperatures
 from fdmm.time_average import time_average
+from fdmm.verification.steady_convection import CASES, steady_convection
 
-#: Blankenbach et al. (1989), cases 1a and 2a (Ra = 1e4): their best estimates (Nu, vrms in kappa/H).
-BLANKENBACH = {"blankenbach-1a": {"nu": 4.884409, "vrms": 42.864947},
-               "blankenbach-2a": {"nu": 10.0660, "vrms": 480.4334}}
+#: The Blankenbach et al. (1989) cases, built-in model -> the grid-alone case of
+#: fdmm.verification.steady_convection (its best estimates, Nu and vrms in kappa / H, and the
+#: arguments its steady solve needs).
+GRID_CASES = {f"blankenbach-{case}": case for case in ("1a", "1b", "1c", "2a")}
+BLANKENBACH = {name: CASES[case][0] for name, case in GRID_CASES.items()}
 #: The built-in model for each viscosity contrast (others: convection-fk with eta1 overridden).
 CONTRAST_MODELS = {1e2: "convection-fk", 1e4: "convection-fk-1e4"}
 #: Relative difference allowed between the two finest resolutions.
@@ -117,6 +125,32 @@ def _coarser_checkpoint(args, name: str, n: int) -> Path | None:
     return None
 
 
+def seed_from_grid(model: Model, name: str) -> None:
+    """Give a Blankenbach model's markers the grid's own steady temperature at its nodes.
+
+    The steady state of the same grid with the energy equation's advection on the grid
+    (:func:`fdmm.verification.steady_convection.steady_convection`, central faces) is a few
+    seconds' Picard solve; starting there leaves the marker run only the adjustment to its
+    own steady state (about 0.02 diffusion times for 2a), where a start from case 1a's state
+    spends 20,000 steps at 65 nodes on the transient.
+    """
+    grid = model.grid
+    box = (grid.x0, grid.x1, grid.y0, grid.y1)
+    if name not in GRID_CASES or grid.nx != grid.ny or box != (0.0, 1.0, 0.0, 1.0):
+        raise ValueError(f"--from-grid needs a Blankenbach model ({', '.join(GRID_CASES)}) on the unit box with "
+                         f"as many nodes a side, got {name!r} on {grid.nx} x {grid.ny} nodes over {box}")
+    state = steady_convection(grid.nx, **CASES[GRID_CASES[name]][1])
+    walls = wall_temperatures(model.energy.bcs, grid)
+    markers, interp = model.markers, model.interpolator
+    T = temperature_at_markers(state.T, grid, markers.x, markers.y, walls)
+    # The grid's view of markers interpolated from a field is that field smoothed (in the boundary
+    # layers, by several per cent of Nu at 11 nodes); the correction sweeps of [markers]
+    # increment_correction take the defect to the markers, as for every energy step's change.
+    defect = state.T - interp.to_grid(markers, T, grid, "centres")
+    markers.fields["T"][:] = T + increment_to_markers(defect, markers, grid, interp,
+                                                      model.config.markers.increment_correction)[0]
+
+
 def run_case(args, name: str, n: int, contrast: float | None) -> dict:
     """Run (or continue) one model at ``n`` nodes a side; return its table row (:func:`summarise`)."""
     folder = Path(args.out) / f"{name}-{n}"
@@ -135,8 +169,12 @@ def run_case(args, name: str, n: int, contrast: float | None) -> dict:
         runner = Runner.from_checkpoint(coarse, folder, overrides, history=False,
                                         refill_to=load_model(name).markers.per_cell)
         print(f"{name} at {n} nodes starts from {coarse} (step {runner.model.step})", file=sys.stderr, flush=True)
-    else:
-        runner = Runner(Model(load_model(name, overrides=overrides)), folder, overwrite=True)  # no checkpoint: anew
+    else:  # no checkpoint: anew
+        model = Model(load_model(name, overrides=overrides))
+        if args.from_grid:
+            seed_from_grid(model, name)
+            print(f"{name} at {n} nodes starts from the grid's own steady state", file=sys.stderr, flush=True)
+        runner = Runner(model, folder, overwrite=True)
     model = runner.model
     cfg = model.config
     t_wall = time.perf_counter()
@@ -361,6 +399,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--from-coarser", action="store_true",
                     help="start a resolution without a checkpoint of its own from the latest checkpoint of the "
                          "next coarser one (regridded, re-seeded to markers.per_cell): skips most of the spin-up")
+    ap.add_argument("--from-grid", action="store_true",
+                    help="Blankenbach models: start a resolution without a checkpoint of its own on markers that "
+                         "carry the grid's own steady state at those nodes (fdmm.verification.steady_convection)")
     ap.add_argument("--average-from", nargs="+", default=None, metavar="[NODES=]TIME",
                     help='time averages from this model time to the end, e.g. "200 Myr" (all runs) or '
                          '101="760 Myr" (one resolution): means with batch-means standard errors and whether '

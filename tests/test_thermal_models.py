@@ -454,6 +454,37 @@ def test_convection_benchmark_plumbing(tmp_path, capsys):
     assert int(rows15[0]["markers"]) >= 14 * 14 * per_cell
 
 
+@pytest.mark.parametrize("name, steady", [("blankenbach-1a", "steady_1a"), ("blankenbach-2a", "steady_2a")])
+def test_convection_benchmark_from_the_grids_steady_state(tmp_path, name, steady, small_config):
+    """--from-grid: the markers carry the grid-alone steady state at the run's nodes (the grid's view of them
+    is that field), so the first step's flow is near that state's, far from the model's own start's."""
+    from fdmm.subgrid import temperature_at_markers, wall_temperatures
+    from fdmm.verification import steady_convection
+
+    bench = _benchmark()
+    ref = getattr(steady_convection, steady)(11)
+    model = Model(load_model(name, overrides=["domain.nx=11", "domain.ny=11"]))
+    mk, grid = model.markers, model.grid
+    interpolated = temperature_at_markers(ref.T, grid, mk.x, mk.y, wall_temperatures(model.energy.bcs, grid))
+    plain = np.abs(model.interpolator.to_grid(mk, interpolated, grid, "centres") - ref.T).max()
+    bench.seed_from_grid(model, name)
+    seen = np.abs(model.interpolator.to_grid(mk, "T", grid, "centres") - ref.T).max()
+    assert seen < plain / 10  # 6.5e-2 -> 3.4e-3 (1a), 1.3e-1 -> 8.4e-3 (2a): the boundary layers' smoothing
+    args = ["--model", name, "--nodes", "11", "--max-steps", "2", "--chunk", "2", "--out", str(tmp_path)]
+    assert bench.main(args + ["--from-grid"]) in (0, 1)
+    first = read_csv(tmp_path / f"{name}-11" / "diagnostics.csv")[0]
+    assert float(first["heat_content_start"]) == pytest.approx(ref.T.mean(), rel=1e-3)
+    assert float(first["vrms"]) == pytest.approx(ref.vrms, rel=0.05)  # the markers' viscosity and density sampling
+    assert bench.main(args + ["--fresh"]) in (0, 1)  # the model's own start, for contrast
+    plain = read_csv(tmp_path / f"{name}-11" / "diagnostics.csv")[0]
+    assert abs(float(plain["vrms"]) / ref.vrms - 1) > 0.5
+    model = Model(load_model("blankenbach-1a", overrides=["domain.nx=11", "domain.ny=9"]))
+    with pytest.raises(ValueError, match="unit box with as many nodes a side"):
+        bench.seed_from_grid(model, "blankenbach-1a")
+    with pytest.raises(ValueError, match="needs a Blankenbach model"):
+        bench.seed_from_grid(Model(small_config("convection-fk")), "convection-fk")
+
+
 @pytest.mark.slow
 def test_blankenbach_1a_at_41_nodes(tmp_path):
     # ~10 min on one core: 5500 steps to t = 1 (steady from t ~ 0.3); docs/thermal.md has the table.
