@@ -330,10 +330,9 @@ class SteadyStateDetector:
         """
         self._record(row)
         seen = {q: h for q, h in self._history.items() if len(h) > 0}
-        if any(len(h) < 2 * self.window for h in seen.values()):
-            stats = {q: None for q in seen}  # window_stats's None, without copying the history
-        else:
-            stats = {q: window_stats(h, self.window) for q, h in seen.items()}
+        # Before two windows exist window_stats gives None: skip it rather than copy the history.
+        ready = all(len(h) >= 2 * self.window for h in seen.values())
+        stats = {q: window_stats(h, self.window) for q, h in seen.items()} if ready else {}
         if not stats or any(s is None for s in stats.values()):
             self.stats, self.change, passed = {}, math.inf, False
         else:
