@@ -222,13 +222,14 @@ def steady_convection(nodes: int, rayleigh: float = 1e4, viscosity_contrast: flo
 
 
 def steady_1a(nodes: int, **kwargs) -> SteadyConvection:
-    """Blankenbach case 1a on the grid: :func:`steady_convection`, isoviscous (``kwargs`` passed on)."""
-    return steady_convection(nodes, **kwargs)
+    """Blankenbach case 1a on the grid: :func:`steady_convection` with ``CASES["1a"]``'s arguments (``kwargs`` win)."""
+    return steady_convection(nodes, **{**CASES["1a"][1], **kwargs})
 
 
-def steady_2a(nodes: int, relax: float = 0.5, tol: float = 1e-9, **kwargs) -> SteadyConvection:
-    """Blankenbach case 2a on the grid: :func:`steady_convection` with a viscosity contrast of 1000."""
-    return steady_convection(nodes, viscosity_contrast=1000.0, relax=relax, tol=tol, **kwargs)
+def steady_2a(nodes: int, **kwargs) -> SteadyConvection:
+    """Blankenbach case 2a on the grid: :func:`steady_convection` with ``CASES["2a"]``'s arguments (viscosity
+    contrast 1000, relaxation 0.5, tolerance 1e-9; ``kwargs`` win)."""
+    return steady_convection(nodes, **{**CASES["2a"][1], **kwargs})
 
 
 def main(argv: list[str] | None = None) -> int:
